@@ -165,7 +165,7 @@ class WipeTaskConfig:
     vase_position: list[float] = dc.field(default_factory=lambda: [0.52, 0.0])
     position_jitter: float = 0.03  # uniform, per axis [m]
     yaw_jitter: float = 3.1416  # uniform [rad]
-    vase_mass: float = 1.0  # [kg]
+    vase_mass: float = 2.0  # [kg]: a ceramic vase; lighter ones tip over under the wiping drag
     vase_mu: float = 0.6
     # Cleaning: a mark cell is wiped where the sponge's hydroelastic pressure exceeds this [Pa]
     # while the sponge slides over the vase faster than `speed_threshold` [m/s].
@@ -183,7 +183,7 @@ class WipeTaskConfig:
     push_duration: float = 0.25
     # The teacher: pressing force range [N] and stroke speed range [m/s] (drawn per episode).
     press_force: list[float] = dc.field(default_factory=lambda: [3.0, 8.0])
-    hold_force: float = 2.0
+    hold_force: float = 6.0
     stroke_speed: list[float] = dc.field(default_factory=lambda: [0.03, 0.06])
     max_strokes: int = 5
     camera: WristCameraConfig = dc.field(default_factory=WristCameraConfig)
@@ -252,8 +252,9 @@ class Scenario:
     visualization: VisualizationConfig = dc.field(default_factory=lambda: VisualizationConfig(
         publish_contacts=True, publish_inertia=False, publish_proximity=False))
     markers: MeshcatMarkersConfig = dc.field(default_factory=MeshcatMarkersConfig)
-    # What drives the arms: "scripted" (the station's press-and-slide demo) or "teacher" (the
-    # task's simulated kinesthetic teacher; needs a task section such as `wipe`).
+    # What drives the arms: "scripted" (the station's press-and-slide demo), "teacher" (the
+    # task's simulated kinesthetic teacher; needs a task section such as `wipe`), or the path of
+    # a trained policy checkpoint (`python -m acp_drake.train`), run in the task's scene.
     policy: str = "scripted"
     wipe: WipeTaskConfig = dc.field(default_factory=WipeTaskConfig)
     flip: FlipTaskConfig = dc.field(default_factory=FlipTaskConfig)
@@ -276,8 +277,9 @@ class Scenario:
             _validate_arm(arm, dt)
         if self.script.stiffness_override:
             _validated_stiffness(self.script.stiffness_override, "script.stiffness_override")
-        if self.policy not in ("scripted", "teacher"):
-            raise UserError(f"unknown policy {self.policy!r} (choose scripted or teacher)")
+        if self.policy not in ("scripted", "teacher") and not Path(self.policy).is_file():
+            raise UserError(f"unknown policy {self.policy!r} (choose scripted, teacher or the "
+                            "path of a policy checkpoint)")
         if self.wipe.scenario not in WIPE_SCENARIOS:
             raise UserError(f"unknown wipe scenario {self.wipe.scenario!r} (choose from "
                             f"{', '.join(WIPE_SCENARIOS)})")
@@ -340,10 +342,13 @@ def _validated_stiffness(values: list[float], name: str) -> np.ndarray:
         raise UserError(f"{name}: {e}") from None
 
 
-def default_scenario_file(task: str) -> Path:
-    """The scenario YAML that `--task` selects when no `--scenario_file` is given."""
+def default_scenario_file(task: str, bimanual: bool = False) -> Path:
+    """The scenario YAML that `--task` selects when no `--scenario_file` is given; `bimanual`:
+    the two-arm wiping station that the wipe teacher and wipe policies need."""
     if task not in TASKS:
         raise UserError(f"unknown task {task!r} (choose from {', '.join(TASKS)})")
+    if task == "wipe" and bimanual:
+        return DIAGRAMS_DIR / "wipe_bimanual.yaml"
     return DIAGRAMS_DIR / f"{task}.yaml"
 
 

@@ -106,11 +106,13 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None):
     return builder.Build(), station
 
 
-def build_teacher_diagram(scenario: Scenario, workdir: Path, meshcat: Meshcat | None = None):
-    """The task's scene driven by its simulated kinesthetic teacher. Returns (diagram, episode)."""
+def build_teacher_diagram(scenario: Scenario, workdir: Path, meshcat: Meshcat | None = None,
+                          policy=None):
+    """The task's scene driven by its simulated kinesthetic teacher or, given a loaded
+    `policy`, by that policy. Returns (diagram, episode)."""
     builder = DiagramBuilder()
     build = build_wipe_episode if scenario.task == "wipe" else build_flip_episode
-    episode = build(builder, scenario, workdir)
+    episode = build(builder, scenario, workdir, policy=policy)
     if meshcat is not None:
         ApplyVisualizationConfig(scenario.visualization, builder, meshcat=meshcat)
     return builder.Build(), episode
@@ -129,6 +131,10 @@ def _run(scenario: Scenario, workdir: Path, meshcat: Meshcat | None, realtime: b
     episode = None
     if scenario.policy == "teacher":
         diagram, episode = build_teacher_diagram(scenario, workdir, meshcat)
+        station = episode.station
+    elif scenario.policy != "scripted":
+        policy = load_trained_policy(Path(scenario.policy), scenario.task)
+        diagram, episode = build_teacher_diagram(scenario, workdir, meshcat, policy=policy)
         station = episode.station
     else:
         diagram, station = build_diagram(scenario, meshcat)
@@ -161,6 +167,21 @@ def _run(scenario: Scenario, workdir: Path, meshcat: Meshcat | None, realtime: b
         if camera_png is not None:
             save_camera_frames(episode.cameras, context, camera_png)
     return summary
+
+
+def load_trained_policy(path: Path, task: str):
+    """The checkpoint's policy (EMA weights, evaluation mode); UserError if it is unreadable or
+    was trained for another task."""
+    from acp_drake.policy.checkpoint import load_policy  # torch only when a policy runs
+
+    try:
+        policy = load_policy(path)
+    except Exception as e:  # a damaged or foreign file is the user's input, not our bug
+        raise UserError(f"cannot load policy checkpoint {path}: {type(e).__name__}: "
+                        f"{str(e).splitlines()[0] if str(e) else ''}") from None
+    if policy.config.task != task:
+        raise UserError(f"{path} is a {policy.config.task} policy, not {task}")
+    return policy
 
 
 def save_camera_frames(cameras: list, context, path: Path) -> None:
@@ -206,8 +227,9 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--scenario_text", default="{}",
                         help="YAML applied on top of the scenario file, e.g. "
                              "'{simulation_duration: 4}'")
-    parser.add_argument("--policy", choices=("scripted", "teacher"), default=None,
-                        help="what drives the arms (default: the scenario's)")
+    parser.add_argument("--policy", default=None,
+                        help="what drives the arms: scripted, teacher, or a trained policy "
+                             "checkpoint PATH (default: the scenario's)")
     parser.add_argument("--scenario", default=None,
                         help="the task's scenario: wipe: train, small_mark, large_mark, "
                              "perturb_before_contact, perturb_after_contact; flip: train_items, "
@@ -227,7 +249,8 @@ def make_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> None:
     """Entry point: parse flags, run, report."""
     args = make_parser().parse_args(argv)
-    scenario_file = args.scenario_file or default_scenario_file(args.task)
+    scenario_file = args.scenario_file or default_scenario_file(
+        args.task, bimanual=args.policy not in (None, "scripted"))
     scenario = load_scenario(filename=scenario_file, scenario_text=args.scenario_text)
     if args.scenario_file is None:
         scenario.task = args.task
@@ -240,9 +263,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.duration is not None:
         scenario.simulation_duration = args.duration
     scenario.validate()
-    if args.camera_png is not None and scenario.policy != "teacher":
-        raise UserError("--camera_png needs a teacher run (--policy teacher): the scripted demo "
-                        "has no wrist cameras")
+    if args.camera_png is not None and scenario.policy == "scripted":
+        raise UserError("--camera_png needs a task run (--policy teacher or a checkpoint): the "
+                        "scripted demo has no wrist cameras")
     for path in (args.record, args.summary, args.camera_png):
         if path is not None and not path.parent.is_dir():
             raise UserError(f"folder does not exist for {path}")

@@ -21,6 +21,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from acp_drake.config import AdmittanceConfig, Scenario
 from acp_drake.errors import UserError
+from acp_drake.policy.deploy import attach_policy, policy_camera_config
 from acp_drake.station.cameras import add_wrist_cameras
 from acp_drake.station.models import TOOL_MODEL_NAMES, tool_model_name
 from acp_drake.station.station import Station, add_station
@@ -101,7 +102,7 @@ class FlipEpisode:
     station: Station
     item_body: object
     fixture_body: object
-    hand: TeacherHand
+    hand: TeacherHand | None  # None when a policy drives the arm
     cameras: list
     rotation_deg: float = 0.0
     max_rotation_deg: float = 0.0
@@ -157,7 +158,7 @@ class FlipEpisode:
                 failure = "stuck"
             else:
                 failure = "timeout"
-        return {
+        summary = {
             "scenario": cfg.scenario,
             "item": self.scene.item.name,
             "rotation_deg": self.rotation_deg,
@@ -165,9 +166,11 @@ class FlipEpisode:
             "fixture_displacement_m": moved,
             "success": failure is None,
             "failure": failure,
-            "teacher_force_N": self.scene.style.pivot_force,
-            "teacher_speed_mps": self.scene.style.pivot_speed,
         }
+        if self.hand is not None:  # the teacher's style of this episode
+            summary.update(teacher_force_N=self.scene.style.pivot_force,
+                           teacher_speed_mps=self.scene.style.pivot_speed)
+        return summary
 
 
 def _directives(scene: FlipScene, workdir: Path) -> list[ModelDirective]:
@@ -206,18 +209,21 @@ def _finger_ignores_feet(station: Station, tool_body, item_body) -> None:
         CollisionFilterDeclaration().ExcludeBetween(GeometrySet(finger), GeometrySet(feet)))
 
 
-def build_flip_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Path) -> FlipEpisode:
-    """Adds the item and fixture, the arm in teaching mode and the teacher's hand."""
+def build_flip_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Path,
+                       policy=None) -> FlipEpisode:
+    """Adds the item and fixture and what drives the arm: the teacher's hand (teaching mode) or,
+    given a loaded `policy`, that policy through the evaluation controller."""
     cfg = scenario.flip
     if len(scenario.arms) != 1 or scenario.arms[0].tool != "finger":
         raise UserError("the flip teacher needs one arm with the finger (diagrams/flip.yaml)")
     rng = np.random.default_rng(scenario.random_seed)
     scene = draw_flip_scene(scenario, rng)
     arm_config = scenario.arms[0]
-    teach = AdmittanceConfig.teaching()
-    teach.force_limit = cfg.tool_force_limit
-    teach.period = arm_config.admittance.period
-    arm_config.admittance = teach
+    controller = (AdmittanceConfig.teaching() if policy is None
+                  else AdmittanceConfig.evaluation())
+    controller.force_limit = cfg.tool_force_limit
+    controller.period = arm_config.admittance.period
+    arm_config.admittance = controller
     R_tool = tool_rotation(scene)
     station = add_station(builder, scenario, extra_directives=_directives(scene, workdir),
                           initial_tool_poses=[_start_pose(scene, R_tool)])
@@ -232,6 +238,23 @@ def build_flip_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
     tool_model = plant.GetModelInstanceByName(tool_model_name(arm.config))
     tool_body = plant.GetBodyByName(TOOL_MODEL_NAMES[arm.config.tool], tool_model)
     _finger_ignores_feet(station, tool_body, item_body)
+    hand = None
+    if policy is None:
+        hand = _add_teacher(builder, scene, station, arm, cfg, tool_body, item_body,
+                            fixture_body, R_tool)
+    camera = cfg.camera if policy is None else policy_camera_config(cfg.camera, policy)
+    cameras = add_wrist_cameras(builder, station, camera)
+    if policy is not None:
+        attach_policy(builder, station, cameras, policy)
+    return FlipEpisode(scenario=scenario, scene=scene, station=station, item_body=item_body,
+                       fixture_body=fixture_body, hand=hand, cameras=cameras)
+
+
+def _add_teacher(builder, scene: FlipScene, station: Station, arm, cfg, tool_body, item_body,
+                 fixture_body, R_tool) -> TeacherHand:
+    """The teacher's hand on the handle, following a FlipPlan; the arm has no stiffness."""
+    plant = station.plant
+    tool_model = plant.GetModelInstanceByName(tool_model_name(arm.config))
     p_BT = plant.GetFrameByName("tcp", tool_model).GetFixedPoseInBodyFrame().translation()
     plan = FlipPlan(scene.item, scene.style, item_body_index=int(item_body.index()),
                     fixture_body_index=int(fixture_body.index()),
@@ -252,6 +275,4 @@ def build_flip_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
     builder.Connect(builder.AddSystem(ConstantVectorSource(np.zeros(9))).get_output_port(),
                     arm.admittance.GetInputPort("stiffness"))
 
-    cameras = add_wrist_cameras(builder, station, cfg.camera)
-    return FlipEpisode(scenario=scenario, scene=scene, station=station, item_body=item_body,
-                       fixture_body=fixture_body, hand=hand, cameras=cameras)
+    return hand

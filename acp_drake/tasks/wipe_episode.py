@@ -21,6 +21,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from acp_drake.config import AdmittanceConfig, Scenario
 from acp_drake.errors import UserError
+from acp_drake.policy.deploy import attach_policy, policy_camera_config
 from acp_drake.station.cameras import add_wrist_cameras
 from acp_drake.station.models import TOOL_MODEL_NAMES, tool_model_name
 from acp_drake.station.station import Station, add_station
@@ -101,18 +102,22 @@ class WipeEpisode:
         }
 
 
-def build_wipe_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Path) -> WipeEpisode:
-    """Adds the vase scene, both arms in teaching mode, the teacher, cleaner and perturbation."""
+def build_wipe_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Path,
+                       policy=None) -> WipeEpisode:
+    """Adds the vase scene, the cleaner and the perturbation, and what drives the arms: the
+    teacher (both arms in teaching mode) or, given a loaded `policy`, that policy through the
+    evaluation controller (REFERENCE.md section 3)."""
     cfg = scenario.wipe
     if len(scenario.arms) != 2:
         raise UserError("the wipe teacher needs two arms (diagrams/wipe_bimanual.yaml)")
     rng = np.random.default_rng(scenario.random_seed)
     scene = draw_scene(cfg, rng)
     for i, arm in enumerate(scenario.arms):
-        teach = AdmittanceConfig.teaching(two_arms=True, holding=i == HOLDER)
-        teach.force_limit = cfg.tool_force_limit
-        teach.period = arm.admittance.period
-        arm.admittance = teach
+        preset = AdmittanceConfig.teaching if policy is None else AdmittanceConfig.evaluation
+        controller = preset(two_arms=True, holding=i == HOLDER)
+        controller.force_limit = cfg.tool_force_limit
+        controller.period = arm.admittance.period
+        arm.admittance = controller
     station = add_station(builder, scenario, extra_directives=scene.directives(workdir, cfg),
                           before_finalize=scene.add_mark_geometry,
                           initial_tool_poses=_start_poses(scene))
@@ -144,6 +149,22 @@ def build_wipe_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
     builder.Connect(wiper_sensor.GetOutputPort("wrench_world"),
                     cleaner.GetInputPort("wrench_world"))
 
+    if policy is None:
+        _add_teacher(builder, scene, station, surface, cleaner, tools, cfg)
+    push = _add_perturbation(builder, scenario, station, scene, int(vase_body.index()),
+                             tools[WIPER], rng)
+    camera = cfg.camera if policy is None else policy_camera_config(cfg.camera, policy)
+    cameras = add_wrist_cameras(builder, station, camera)
+    if policy is not None:
+        attach_policy(builder, station, cameras, policy)
+    return WipeEpisode(scenario=scenario, scene=scene, station=station, cleaner=cleaner,
+                       push=push, cameras=cameras)
+
+
+def _add_teacher(builder, scene: WipeScene, station: Station, surface: VaseSurface,
+                 cleaner: MarkCleaner, tools: list, cfg) -> None:
+    """Each arm's teacher hand (wiping or holding plan) on its handle; no stiffness."""
+    plant = station.plant
     yaw = scene.X_WV.rotation().ToRollPitchYaw().yaw_angle()
     plans = [
         WipePlan(surface, scene.mark, force=scene.press_force, speed=scene.stroke_speed,
@@ -173,11 +194,6 @@ def build_wipe_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
         builder.Connect(builder.AddSystem(ConstantVectorSource(np.zeros(9))).get_output_port(),
                         arm.admittance.GetInputPort("stiffness"))
 
-    push = _add_perturbation(builder, scenario, station, scene, int(vase_body.index()),
-                             tools[WIPER], rng)
-    cameras = add_wrist_cameras(builder, station, cfg.camera)
-    return WipeEpisode(scenario=scenario, scene=scene, station=station, cleaner=cleaner,
-                       push=push, cameras=cameras)
 
 
 def _start_poses(scene: WipeScene) -> list[RigidTransform]:

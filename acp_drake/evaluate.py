@@ -1,0 +1,124 @@
+"""Evaluate trained policies on a task's test scenarios: success rates with 95 % intervals.
+
+    python -m acp_drake.evaluate --task flip|wipe --policy PATH|acp|acp_conv|stiff|compliant|all
+        --scenarios all|NAME[,NAME] --trials N [--seed-base S] [--workers W] --out results.json
+
+Trial k of every scenario runs on seed S + k (default S = 1,000,000, far from the collection
+seeds, which count from 0), the same seeds for every policy. Writes one JSON file with every
+trial's summary and the table, and prints the table.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from acp_drake.cli import UserErrorParser, exit_on_user_error, write_atomically
+from acp_drake.config import FLIP_SCENARIOS, TASKS, WIPE_SCENARIOS
+from acp_drake.errors import UserError
+from acp_drake.evaluation.policies import check_policy, resolve_policies
+from acp_drake.evaluation.runner import (
+    DEFAULT_SEED_BASE,
+    EVAL_DURATIONS,
+    plan_trials,
+    run_trials,
+    trial_scenario,
+)
+from acp_drake.evaluation.table import aggregate, format_table
+
+SCENARIOS = {"wipe": WIPE_SCENARIOS, "flip": FLIP_SCENARIOS}
+MAX_SEED = 2**32 - 1  # the simulator's random generator takes 32-bit seeds
+
+
+def make_parser() -> UserErrorParser:
+    """The command-line interface of `python -m acp_drake.evaluate`."""
+    parser = UserErrorParser(prog="python -m acp_drake.evaluate",
+                             description=__doc__.split("\n")[0])
+    parser.add_argument("--task", required=True, choices=TASKS)
+    parser.add_argument("--policy", required=True,
+                        help="a checkpoint PATH, a shipped variant (acp, acp_conv, stiff, "
+                             "compliant; policies/<task>/<variant>.pt), all, or several, "
+                             "comma-separated")
+    parser.add_argument("--scenarios", default="all", help="all or NAME[,NAME]")
+    parser.add_argument("--trials", required=True, type=int, help="trials per scenario")
+    parser.add_argument("--seed-base", type=int, default=DEFAULT_SEED_BASE,
+                        help=f"trial k uses this + k (default {DEFAULT_SEED_BASE})")
+    parser.add_argument("--workers", type=int, default=2,
+                        help="worker processes (0: run in this process)")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="simulated seconds per trial (default: wipe 14, flip 10)")
+    parser.add_argument("--out", required=True, type=Path, help="results JSON file")
+    return parser
+
+
+def parse_scenarios(task: str, spec: str) -> list[str]:
+    """The scenario names of `--scenarios`, checked against the task's."""
+    known = SCENARIOS[task]
+    names = list(known) if spec == "all" else list(dict.fromkeys(s for s in spec.split(",") if s))
+    unknown = [n for n in names if n not in known]
+    if unknown or not names:
+        raise UserError(f"unknown {task} scenario {(unknown or [spec])[0]!r} (choose all or "
+                        f"from {', '.join(known)})")
+    return names
+
+
+def _finite(value):
+    """JSON-safe: non-finite floats (an instant episode's real-time factor) become null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
+
+
+@exit_on_user_error
+def main(argv: list[str] | None = None) -> None:
+    """Entry point: check everything, run the trials, write and print the results."""
+    parser = make_parser()
+    args = parser.parse_args(argv)
+    if args.trials < 1:
+        parser.error(f"--trials must be at least 1, got {args.trials}")
+    if args.workers < 0:
+        parser.error(f"--workers must not be negative, got {args.workers}")
+    if not 0 <= args.seed_base <= MAX_SEED - args.trials + 1:
+        parser.error(f"--seed-base must lie in [0, {MAX_SEED - args.trials + 1}]")
+    duration = EVAL_DURATIONS[args.task] if args.duration is None else args.duration
+    if not duration > 0:
+        parser.error(f"--duration must be positive, got {args.duration}")
+    if not args.out.parent.is_dir():
+        raise UserError(f"folder does not exist for {args.out}")
+    scenarios = parse_scenarios(args.task, args.scenarios)
+    policies = resolve_policies(args.task, args.policy)
+    seeds = range(args.seed_base, args.seed_base + args.trials)
+    for policy in policies:
+        check_policy(policy, args.task, seeds)
+    trials = plan_trials(args.task, policies, scenarios, args.trials, args.seed_base, duration)
+    for trial in {(t.policy_name, t.scenario): t for t in trials}.values():
+        trial_scenario(trial)  # a bad scenario is the user's error, before any trial runs
+
+    from acp_drake.policy.checkpoint import code_version
+
+    summaries = run_trials(trials, args.workers)
+    table = aggregate(summaries)
+    results = {
+        "task": args.task,
+        "policies": [p.name for p in policies],
+        "policy_files": {p.name: str(p.path) for p in policies},
+        "scenarios": scenarios,
+        "trials_per_scenario": args.trials,
+        "seed_base": args.seed_base,
+        "duration_s": duration,
+        "code_version": code_version(),
+        "trials": summaries,
+        "table": table,
+    }
+    write_atomically(args.out, json.dumps(_finite(results), indent=2, allow_nan=False) + "\n")
+    print(format_table(table, scenarios))
+    print(f"results written to {args.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Evaluating trained policies on the tasks' test scenarios (`python -m acp_drake.evaluate`)."""

@@ -1,0 +1,1 @@
+"""The Adaptive Compliance Policy: configuration, model, data, checkpoints (torch)."""

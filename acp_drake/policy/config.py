@@ -1,0 +1,223 @@
+"""Configuration of the policy and its training, read from YAML with Drake's yaml_load_typed.
+
+`PolicyConfig()` is sized for a 2-core CPU; `PolicyConfig.paper(task)` has the authors'
+numbers (REFERENCE.md section 4). `for_variant` fills in what a variant implies.
+"""
+
+# No `from __future__ import annotations` here: yaml_load_typed reads the field types at run
+# time.
+import dataclasses as dc
+from pathlib import Path
+
+import yaml
+from pydrake.common.yaml import yaml_load_typed
+
+from acp_drake.errors import UserError
+from acp_drake.learning.spectrogram import SpectrogramConfig
+
+VARIANTS = ("acp", "acp_conv", "stiff", "compliant")
+IMAGE_ENCODERS = ("resnet18_gn", "small_cnn", "clip_vit")
+FORCE_ENCODERS = ("fft", "conv", "none")
+TASK_ARMS = {"wipe": 2, "flip": 1}
+# Uniform stiffness of the baselines [N/m]: they predict reference poses only.
+BASELINE_STIFFNESS = {"stiff": 5000.0, "compliant": 500.0}
+
+
+@dc.dataclass
+class ClipConfig:
+    """The CLIP ViT image tower; with `weights` set, its shape is read from the weights."""
+
+    weights: str = ""  # path of an OpenAI-CLIP state dict (visual.* keys); "" = from scratch
+    patch: int = 16
+    width: int = 768
+    layers: int = 12
+    heads: int = 12
+    output_dim: int = 512
+
+
+@dc.dataclass
+class UnetConfig:
+    """The 1-D conditional U-Net (FiLM) of the diffusion head."""
+
+    # Two levels by default: on a 2-core CPU a third level of 256 channels triples the cost of
+    # a denoising step (8 ms instead of 2.6 ms) for the 16-waypoint horizon.
+    down_dims: list[int] = dc.field(default_factory=lambda: [64, 128])
+    kernel_size: int = 5
+    n_groups: int = 8
+    step_embed_dim: int = 128
+
+
+@dc.dataclass
+class TrainConfig:
+    """Optimiser, schedule, EMA and bookkeeping of `python -m acp_drake.train`."""
+
+    epochs: int = 100
+    batch_size: int = 64
+    lr: float = 3e-4
+    weight_decay: float = 1e-6
+    betas: list[float] = dc.field(default_factory=lambda: [0.95, 0.999])
+    lr_schedule: str = "cosine"  # a diffusers.optimization scheduler name
+    warmup_steps: int = 500
+    ema_power: float = 0.75
+    ema_max_decay: float = 0.9999
+    val_fraction: float = 0.1  # share of the episodes held out for the validation loss
+    checkpoint_every: int = 10  # epochs between checkpoints
+    num_workers: int = 0
+    seed: int = 0
+
+
+@dc.dataclass
+class PolicyConfig:
+    """The whole policy: observations, encoders, fusion, diffusion head, training."""
+
+    variant: str = "acp"  # acp | acp_conv | stiff | compliant
+    task: str = "wipe"
+    n_arms: int = 2  # from the dataset: 2 for wipe, 1 for flip
+    n_cameras: int = 2  # one wrist camera per arm
+    horizon: int = 16  # predicted waypoints, `obs_dt` apart (halved by each U-Net level)
+    execute_steps: int = 8  # waypoints executed before re-planning (receding horizon)
+    obs_dt: float = 0.1  # observation and waypoint spacing [s] (10 Hz)
+    n_obs_images: int = 2  # frames at t and t - obs_dt
+    n_obs_poses: int = 3  # poses at t, t - obs_dt, t - 2 obs_dt
+    absolute_pose_obs: bool = True  # add the current pose in world to the relative history
+    image_size: list[int] = dc.field(default_factory=lambda: [96, 96])  # camera [h, w]
+    crop_size: list[int] = dc.field(default_factory=lambda: [88, 88])  # random (train) / centre
+    encoder_input_size: list[int] = dc.field(default_factory=lambda: [88, 88])  # resized to
+    image_encoder: str = "resnet18_gn"  # resnet18_gn | small_cnn | clip_vit
+    # Stage widths of the ResNet-18s (image and FFT force encoders); smaller for quick tests.
+    resnet_widths: list[int] = dc.field(default_factory=lambda: [64, 128, 256, 512])
+    clip: ClipConfig = dc.field(default_factory=ClipConfig)
+    force_encoder: str = "fft"  # fft | conv | none (set from the variant)
+    spectrogram: SpectrogramConfig = dc.field(default_factory=SpectrogramConfig)
+    # Stem of the FFT encoder's ResNet-18: "imagenet" (its standard 7x7 stride-2 convolution
+    # and max-pool, the first convolution made a CoordConv) or "small" (3x3 stride 1 and
+    # max-pool: finer stages on the 30 x 17 input, about 3x the cost).
+    fft_stem: str = "imagenet"
+    conv_samples: int = 32  # newest wrench samples seen by the causal convolution
+    conv_channels: int = 64
+    conv_output_dim: int = 768
+    d_model: int = 256  # token width of the fusion transformer
+    n_heads: int = 4
+    fusion_layers: int = 1
+    dropout: float = 0.0
+    unet: UnetConfig = dc.field(default_factory=UnetConfig)
+    num_train_timesteps: int = 50
+    num_inference_steps: int = 8
+    beta_schedule: str = "squaredcos_cap_v2"
+    # What the U-Net predicts: "epsilon" (the noise; the paper's choice) or "sample" (the clean
+    # actions, which a small model on a small budget learns far sooner).
+    prediction_type: str = "epsilon"
+    k_high: float = 5000.0  # stiffness across the compliant direction [N/m]
+    train: TrainConfig = dc.field(default_factory=TrainConfig)
+
+    @property
+    def predicts_stiffness(self) -> bool:
+        """ACP variants predict a virtual target and k; the baselines reference poses only."""
+        return self.variant in ("acp", "acp_conv")
+
+    @property
+    def action_dim_per_arm(self) -> int:
+        """19 numbers (reference 9, virtual target 9, k) or 9 for the baselines."""
+        return 19 if self.predicts_stiffness else 9
+
+    @property
+    def action_dim(self) -> int:
+        """Numbers per waypoint, all arms."""
+        return self.n_arms * self.action_dim_per_arm
+
+    @property
+    def uniform_stiffness(self) -> float | None:
+        """The baselines' stiffness in every direction [N/m]; None for ACP."""
+        return BASELINE_STIFFNESS.get(self.variant)
+
+    @property
+    def decoder_k_high(self) -> float:
+        """k_high of the ComplianceDecoder that executes this policy (the baselines' k)."""
+        return self.uniform_stiffness or self.k_high
+
+    @classmethod
+    def paper(cls, task: str = "wipe", variant: str = "acp") -> "PolicyConfig":
+        """The authors' sizes: CLIP ViT-B/16 at 224 px, widths [256, 512, 1024], 16 DDIM steps,
+        batch 128, 300 epochs, warm-up 2000 steps; 32 waypoints for wiping, 16 for flipping."""
+        config = cls(task=task, horizon=32 if task == "wipe" else 16, execute_steps=12,
+                     image_size=[224, 224], crop_size=[212, 212], encoder_input_size=[224, 224],
+                     image_encoder="clip_vit", d_model=768, n_heads=8,
+                     unet=UnetConfig(down_dims=[256, 512, 1024]), num_inference_steps=16,
+                     train=TrainConfig(epochs=300, batch_size=128, warmup_steps=2000))
+        return config.for_variant(variant)
+
+    def for_variant(self, variant: str) -> "PolicyConfig":
+        """A copy for `variant`: acp uses the FFT force encoder, acp_conv the causal convolution;
+        the baselines keep the force encoder they are given (FFT by default)."""
+        if variant not in VARIANTS:
+            raise UserError(f"unknown variant {variant!r}; expected one of {', '.join(VARIANTS)}")
+        force = {"acp": "fft", "acp_conv": "conv"}.get(variant, self.force_encoder)
+        return dc.replace(self, variant=variant, force_encoder=force)
+
+    def for_task(self, task: str) -> "PolicyConfig":
+        """A copy with the arms and cameras of `task` (wipe: two, flip: one)."""
+        if task not in TASK_ARMS:
+            raise UserError(f"unknown task {task!r}; expected one of {', '.join(TASK_ARMS)}")
+        return dc.replace(self, task=task, n_arms=TASK_ARMS[task], n_cameras=TASK_ARMS[task])
+
+    def validate(self) -> "PolicyConfig":
+        """Raise a UserError on inconsistent settings; return self."""
+        checks = [
+            (self.variant in VARIANTS, f"variant must be one of {VARIANTS}"),
+            (self.image_encoder in IMAGE_ENCODERS, f"image_encoder must be one of "
+                                                   f"{IMAGE_ENCODERS}"),
+            (self.force_encoder in FORCE_ENCODERS, f"force_encoder must be one of "
+                                                   f"{FORCE_ENCODERS}"),
+            (self.horizon > 0 and self.horizon % 2 ** (len(self.unet.down_dims) - 1) == 0,
+             "horizon must be a positive multiple of 2^(levels of the U-Net - 1)"),
+            (0 < self.execute_steps <= self.horizon, "execute_steps must be in [1, horizon]"),
+            (self.n_arms > 0 and self.n_cameras >= 0, "n_arms must be > 0, n_cameras >= 0"),
+            (self.n_obs_images >= 1 and self.n_obs_poses >= 1, "need at least one image and "
+                                                               "one pose of history"),
+            (len(self.image_size) == 2 and len(self.crop_size) == 2
+             and len(self.encoder_input_size) == 2, "image sizes are [height, width]"),
+            (all(c <= s for c, s in zip(self.crop_size, self.image_size, strict=True)),
+             "crop_size must not exceed image_size"),
+            (self.d_model % self.n_heads == 0, "d_model must be a multiple of n_heads"),
+            (len(self.resnet_widths) == 4 and min(self.resnet_widths) > 0,
+             "resnet_widths must be four positive widths"),
+            (self.obs_dt > 0.0, "obs_dt must be > 0"),
+            (self.fft_stem in ("imagenet", "small"), "fft_stem must be imagenet or small"),
+            (self.prediction_type in ("epsilon", "sample"), "prediction_type must be epsilon "
+                                                           "or sample"),
+            (0 < self.num_inference_steps <= self.num_train_timesteps,
+             "num_inference_steps must be in [1, num_train_timesteps]"),
+            (0.0 <= self.train.val_fraction < 1.0, "train.val_fraction must be in [0, 1)"),
+            (self.train.epochs >= 0 and self.train.batch_size > 0, "train.epochs >= 0 and "
+                                                                   "train.batch_size > 0"),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise UserError(f"policy config: {message}")
+        return self
+
+
+def config_from_dict(data: dict) -> PolicyConfig:
+    """A PolicyConfig from `dataclasses.asdict` output (e.g. a checkpoint's record)."""
+    return yaml_load_typed(schema=PolicyConfig, data=yaml.safe_dump(data),
+                           defaults=PolicyConfig())
+
+
+def load_policy_config(filename: Path | None = None, base: PolicyConfig | None = None,
+                       ) -> PolicyConfig:
+    """`base` (default: PolicyConfig()) overridden by the YAML file, if any; bad files are a
+    UserError."""
+    base = PolicyConfig() if base is None else base
+    if filename is None:
+        return base
+    filename = Path(filename)
+    if not filename.is_file():
+        raise UserError(f"config file not found: {filename}")
+    try:
+        text = filename.read_text()
+        if not text.strip():
+            return base
+        return yaml_load_typed(schema=PolicyConfig, data=text, defaults=base)
+    except (RuntimeError, ValueError, TypeError, AssertionError, yaml.YAMLError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise UserError(f"bad config {filename}: {first}") from None

@@ -1,0 +1,262 @@
+"""Training samples from a zarr store in the project's dataset layout (see `collect`/`label`).
+
+Samples lie on the policy's 10 Hz grid of each episode, t = t0 + k obs_dt. One sample holds:
+  images: the `n_obs_images` newest camera frames at or before t, t - obs_dt (oldest first);
+  poses: the measured tool poses at t, t - obs_dt, t - 2 obs_dt (before the episode's start:
+    the first pose);
+  force: the newest wrench samples of a 1 kHz grid ending at t (the last 1 s for the
+    spectrogram, the last 32 for the causal convolution), zero before the recording starts,
+    as in the simulated sensor's buffer;
+  action: `horizon` waypoints at t + j obs_dt (j = 1..horizon; past the end: the last label)
+    from the reference pose (= measured pose), virtual-target and stiffness labels, relative to
+    the pose at t.
+Train and validation samples come from disjoint episodes (`split_episodes`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from acp_drake.errors import UserError
+from acp_drake.policy.actions import encode_actions, pose_features
+from acp_drake.policy.config import PolicyConfig
+from acp_drake.policy.features import force_input
+
+FORMAT = "acp_drake.dataset"
+EPISODE = re.compile(r"^episode_\d{4}$")
+TIME_TOL = 1e-6  # a sample stamped within this of t counts as "at t" [s]
+
+
+@dataclass
+class ArmData:
+    """One arm's recordings in one episode."""
+
+    time: NDArray[np.float64]  # (N,) pose times
+    pose: NDArray[np.float64]  # (N, 7)
+    virtual_target: NDArray[np.float64] | None  # (N, 7) label
+    stiffness: NDArray[np.float64] | None  # (N,) label
+    wrench: NDArray[np.float32]  # (L, 6) on the 1 kHz grid starting at `wrench_origin`
+    wrench_origin: float
+
+
+@dataclass
+class Episode:
+    """One episode's arms and cameras."""
+
+    name: str
+    arms: list[ArmData]
+    camera_time: list[NDArray[np.float64]]
+    camera_rgb: list[NDArray[np.uint8]]  # (F, H, W, 3) per camera
+
+
+def open_store(path: str | Path, task: str | None = None):
+    """The store's root group, checked to be an acp_drake dataset (of `task`); else UserError."""
+    import zarr
+
+    path = Path(path)
+    if not path.exists():
+        raise UserError(f"dataset not found: {path}")
+    try:
+        root = zarr.open_group(str(path), mode="r")
+    except Exception as exc:  # any unreadable store is a problem with the user's input
+        raise UserError(f"{path}: not a zarr store ({type(exc).__name__})") from None
+    attrs = dict(root.attrs)
+    if attrs.get("format") != FORMAT:
+        raise UserError(f"{path}: not an acp_drake dataset (root attribute format is "
+                        f"{attrs.get('format')!r})")
+    if task is not None and attrs.get("task") != task:
+        raise UserError(f"{path}: a {attrs.get('task')!r} dataset, not {task!r}")
+    return root
+
+
+def episode_names(root) -> list[str]:
+    """The store's episodes, sorted; episodes flagged unsuccessful are left out."""
+    names = sorted(k for k in root.group_keys() if EPISODE.match(k))
+    return [n for n in names if root[n].attrs.get("success", True) is not False]
+
+
+def fingerprint(root, names: list[str]) -> str:
+    """SHA-256 of the root attributes and, per episode, its name, attributes and array shapes:
+    it changes whenever the data a training run saw changes."""
+    digest = hashlib.sha256(json.dumps(dict(root.attrs), sort_keys=True, default=str).encode())
+    for name in names:
+        group = root[name]
+        shapes = {p: list(a.shape) for p, a in group.members(max_depth=None)
+                  if hasattr(a, "shape")}
+        record = [name, dict(group.attrs), sorted(shapes.items())]
+        digest.update(json.dumps(record, sort_keys=True, default=str).encode())
+    return digest.hexdigest()
+
+
+def split_episodes(names: list[str], val_fraction: float, seed: int,
+                   ) -> tuple[list[str], list[str]]:
+    """(train, validation) episode names, a seeded shuffle; at least one validation episode
+    when val_fraction > 0 and there are two or more episodes."""
+    order = [names[i] for i in np.random.default_rng(seed).permutation(len(names))]
+    n_val = int(round(val_fraction * len(names)))
+    if val_fraction > 0.0 and len(names) >= 2:
+        n_val = min(max(n_val, 1), len(names) - 1)
+    return sorted(order[n_val:]), sorted(order[:n_val])
+
+
+def _wrench_grid(time: NDArray, wrench: NDArray, origin: float, end: float,
+                 rate: float) -> NDArray[np.float32]:
+    """The wrench on the grid origin + i / rate up to `end`: linear interpolation, zero before
+    the first sample, the last sample after the end."""
+    n = int(np.ceil((end - origin) * rate)) + 2
+    grid = origin + np.arange(n) / rate
+    return np.stack([np.interp(grid, time, wrench[:, c], left=0.0) for c in range(6)],
+                    axis=-1).astype(np.float32)
+
+
+def load_episode(root, name: str, config: PolicyConfig, need_labels: bool,
+                 path: str = "") -> Episode:
+    """Read one episode into memory; a missing array or label is a UserError."""
+    group = root[name]
+    rate = config.spectrogram.sample_rate
+    window = max(config.spectrogram.n_samples, config.conv_samples) / rate
+    arms = []
+    try:
+        for i in range(config.n_arms):
+            arm = group[f"robot{i}"]
+            time = np.asarray(arm["time"][...], dtype=float)
+            labelled = "stiffness" in arm and "virtual_target" in arm
+            if need_labels and not (labelled and "labels" in group.attrs):
+                raise UserError(f"{path}: {name} has no compliance labels; run "
+                                "`python -m acp_drake.label` on the store first")
+            origin = time[0] - window
+            arms.append(ArmData(
+                time=time, pose=np.asarray(arm["pose"][...], dtype=float),
+                virtual_target=np.asarray(arm["virtual_target"][...], float) if labelled else None,
+                stiffness=np.asarray(arm["stiffness"][...], float) if labelled else None,
+                wrench=_wrench_grid(np.asarray(arm["wrench_time"][...], float),
+                                    np.asarray(arm["wrench"][...], float), origin, time[-1],
+                                    rate),
+                wrench_origin=origin))
+        times = [np.asarray(group[f"camera{c}/time"][...], float)
+                 for c in range(config.n_cameras)]
+        rgb = [np.asarray(group[f"camera{c}/rgb"][...]) for c in range(config.n_cameras)]
+    except KeyError as exc:
+        raise UserError(f"{path}: {name} lacks {exc}") from None
+    for c, frames in enumerate(rgb):
+        if frames.shape[1:3] != tuple(config.image_size) or len(frames) == 0:
+            raise UserError(f"{path}: {name}/camera{c} has frames {frames.shape[1:3]}, the "
+                            f"policy expects {tuple(config.image_size)} (height, width)")
+    return Episode(name=name, arms=arms, camera_time=times, camera_rgb=rgb)
+
+
+def _at_or_before(times: NDArray, queries: NDArray) -> NDArray[np.int64]:
+    """Index of the last sample stamped at or before each query (the first one if none)."""
+    idx = np.searchsorted(times, queries + TIME_TOL, side="right") - 1
+    return np.clip(idx, 0, len(times) - 1)
+
+
+class ACPDataset(torch.utils.data.Dataset):
+    """Samples of `episodes` for `config` (see the module doc); items are the model's inputs
+    ('image', 'pose', 'force') and the unnormalised 'action' (horizon, action_dim)."""
+
+    def __init__(self, episodes: list[Episode], config: PolicyConfig) -> None:
+        self.config = config
+        self.episodes = episodes
+        dt, cfg = config.obs_dt, config
+        index, actions, poses, frames, wrench_end = [], [], [], [], []
+        for e, episode in enumerate(episodes):
+            lead = episode.arms[0].time
+            t = lead[0] + dt * np.arange(int(np.floor((lead[-1] - lead[0]) / dt + TIME_TOL)) + 1)
+            index.append(np.stack([np.full(len(t), e), np.arange(len(t))], axis=-1))
+            past = t[:, None] - dt * np.arange(cfg.n_obs_poses)[::-1]
+            future = np.minimum(t[:, None] + dt * np.arange(1, cfg.horizon + 1), lead[-1])
+            arm_actions, arm_poses, arm_end = [], [], []
+            for arm in episode.arms:
+                i_past, i_future = _at_or_before(arm.time, past), _at_or_before(arm.time, future)
+                observed = arm.pose[i_past[:, -1]]
+                labels = {}
+                if cfg.predicts_stiffness:
+                    labels = {"virtual": arm.virtual_target[i_future], "k": arm.stiffness[i_future]}
+                arm_actions.append(encode_actions(arm.pose[i_future], observed, **labels))
+                arm_poses.append(pose_features(arm.pose[i_past], cfg.absolute_pose_obs))
+                arm_end.append(np.rint((t - arm.wrench_origin) * cfg.spectrogram.sample_rate))
+            actions.append(np.concatenate(arm_actions, axis=-1))
+            poses.append(np.concatenate(arm_poses, axis=-1))
+            wrench_end.append(np.stack(arm_end, axis=-1).astype(np.int64))
+            frame_t = t[:, None] - dt * np.arange(cfg.n_obs_images)[::-1]
+            frames.append(np.stack([_at_or_before(ct, frame_t) for ct in episode.camera_time],
+                                   axis=1) if episode.camera_time else
+                          np.zeros((len(t), 0, cfg.n_obs_images), np.int64))
+        self._index = np.concatenate(index)
+        self.actions = np.concatenate(actions).astype(np.float32)  # (n, horizon, action_dim)
+        self.pose_features = np.concatenate(poses).astype(np.float32)  # (n, P)
+        self._frames = np.concatenate(frames)  # (n, cams, T_img)
+        self._wrench_end = np.concatenate(wrench_end)  # (n, arms)
+        self._window = (cfg.spectrogram.n_samples if cfg.force_encoder == "fft"
+                        else cfg.conv_samples)
+
+    def __len__(self) -> int:
+        return len(self._index)
+
+    def raw_force(self, i: int) -> NDArray[np.float32]:
+        """Sample i's wrench windows (arms, window, 6), oldest first."""
+        episode = self.episodes[self._index[i, 0]]
+        return np.stack([arm.wrench[end - self._window + 1:end + 1] for arm, end in
+                         zip(episode.arms, self._wrench_end[i], strict=True)])
+
+    def __getitem__(self, i: int) -> dict[str, NDArray]:
+        episode = self.episodes[self._index[i, 0]]
+        images = np.stack([rgb[idx] for rgb, idx in zip(episode.camera_rgb, self._frames[i],
+                                                          strict=True)]) \
+            if episode.camera_rgb else np.zeros((0, self.config.n_obs_images,
+                                                 *self.config.image_size, 3), np.uint8)
+        item = {"image": np.ascontiguousarray(np.moveaxis(images, -1, 2)),
+                "pose": self.pose_features[i], "action": self.actions[i]}
+        if self.config.force_encoder != "none":
+            item["force"] = force_input(self.raw_force(i), self.config)
+        return item
+
+    def force_samples(self, max_samples: int, seed: int) -> NDArray[np.float32] | None:
+        """Force inputs of up to `max_samples` random samples (for fitting the normaliser)."""
+        if self.config.force_encoder == "none" or len(self) == 0:
+            return None
+        rng = np.random.default_rng(seed)
+        picks = rng.choice(len(self), size=min(max_samples, len(self)), replace=False)
+        return np.stack([self[int(i)]["force"] for i in picks])
+
+
+def store_layout(root, name: str) -> dict:
+    """What an episode implies for the policy: n_arms, n_cameras, image_size [h, w]."""
+    group = root[name]
+    n_arms = sum(1 for k in group.group_keys() if re.match(r"^robot\d+$", k))
+    n_cameras = sum(1 for k in group.group_keys() if re.match(r"^camera\d+$", k))
+    size = list(group["camera0/rgb"].shape[1:3]) if n_cameras else None
+    return {"n_arms": int(group.attrs.get("n_arms", n_arms)), "n_cameras": n_cameras,
+            "image_size": size}
+
+
+def load_dataset(path: str | Path, config: PolicyConfig, seed: int,
+                 ) -> tuple[ACPDataset, ACPDataset, dict]:
+    """(train, validation, info) from the store at `path`; info records the path, fingerprint
+    and episode split. Errors in the store are a UserError."""
+    root = open_store(path, config.task)
+    names = episode_names(root)
+    if len(names) < 2:
+        raise UserError(f"{path}: {len(names)} successful episode(s); training needs at least 2 "
+                        "(one is held out for the validation loss)")
+    train_names, val_names = split_episodes(names, config.train.val_fraction, seed)
+    need = config.predicts_stiffness
+
+    def load(which: list[str]) -> list[Episode]:
+        return [load_episode(root, n, config, need, str(path)) for n in which]
+
+    info = {"path": str(Path(path).resolve()), "fingerprint": fingerprint(root, names),
+            "train_episodes": train_names, "val_episodes": val_names,
+            # the evaluation refuses these seeds, even when the store is gone
+            "episode_seeds": [int(root[n].attrs["seed"]) for n in names
+                              if root[n].attrs.get("seed") is not None]}
+    return ACPDataset(load(train_names), config), ACPDataset(load(val_names), config), info

@@ -1,0 +1,89 @@
+"""Affine normalisation of the actions, pose features and force inputs, fitted on the dataset.
+
+Actions and poses: min-max to [-1, 1] per dimension (REFERENCE.md section 4), except the 6-D
+rotation entries, which already lie in [-1, 1] and are left as they are. Force: per channel
+(and per spectrogram frequency bin) mean and standard deviation. The parameters are buffers, so
+they travel in the policy's state dict.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from torch import nn
+
+from acp_drake.policy.actions import action_rotation_mask, pose_features_rotation_mask
+from acp_drake.policy.config import PolicyConfig
+from acp_drake.policy.features import force_input_shape
+
+RANGE_EPS = 1e-4  # a dimension that varies less than this is only centred
+STD_EPS = 1e-3
+
+
+def _stat_shape(config: PolicyConfig) -> tuple[int, ...]:
+    """Shape of the force statistics (arms, ...) broadcastable over one sample's force."""
+    if config.force_encoder == "fft":
+        c, bins, _ = force_input_shape(config)
+        return (config.n_arms, c, bins, 1)  # per channel and frequency bin
+    if config.force_encoder == "conv":
+        return (config.n_arms, 1, 6)
+    return (config.n_arms,)
+
+
+def minmax(values: NDArray, identity: NDArray[np.bool_]) -> tuple[NDArray, NDArray]:
+    """(scale, offset) mapping each column of values (N, D) to [-1, 1]; identity columns kept."""
+    lo, hi = values.min(axis=0), values.max(axis=0)
+    span = hi - lo
+    flat = span < RANGE_EPS
+    scale = np.where(flat, 1.0, 2.0 / np.where(flat, 1.0, span))
+    offset = np.where(flat, -0.5 * (lo + hi), -1.0 - lo * scale)
+    return np.where(identity, 1.0, scale), np.where(identity, 0.0, offset)
+
+
+class Normalizer(nn.Module):
+    """x_normalised = x * scale + offset for the keys 'action', 'pose' and 'force'."""
+
+    def __init__(self, config: PolicyConfig) -> None:
+        super().__init__()
+        pose_dim = len(pose_features_rotation_mask(config.n_arms, config.n_obs_poses,
+                                                   config.absolute_pose_obs))
+        shapes = {"action": (config.action_dim,), "pose": (pose_dim,),
+                  "force": _stat_shape(config)}
+        for key, shape in shapes.items():
+            self.register_buffer(f"{key}_scale", torch.ones(shape))
+            self.register_buffer(f"{key}_offset", torch.zeros(shape))
+        self._config = config
+
+    def fit(self, action: NDArray, pose: NDArray, force: NDArray | None = None) -> Normalizer:
+        """Fit on training samples: action (N, H, D), pose (N, P), force (N, arms, ...)."""
+        cfg = self._config
+        a_scale, a_offset = minmax(action.reshape(-1, action.shape[-1]),
+                                   action_rotation_mask(cfg.n_arms, cfg.action_dim_per_arm))
+        p_scale, p_offset = minmax(pose, pose_features_rotation_mask(
+            cfg.n_arms, cfg.n_obs_poses, cfg.absolute_pose_obs))
+        self._set("action", a_scale, a_offset)
+        self._set("pose", p_scale, p_offset)
+        if force is not None and cfg.force_encoder != "none":
+            shape = _stat_shape(cfg)
+            axes = tuple(i for i, n in enumerate((force.shape[0],) + shape) if n == 1 or i == 0)
+            mean = force.mean(axis=axes, keepdims=True)[0]
+            std = np.maximum(force.std(axis=axes, keepdims=True)[0], STD_EPS)
+            self._set("force", 1.0 / std, -mean / std)
+        return self
+
+    def _set(self, key: str, scale: NDArray, offset: NDArray) -> None:
+        getattr(self, f"{key}_scale").copy_(torch.as_tensor(scale, dtype=torch.float32))
+        getattr(self, f"{key}_offset").copy_(torch.as_tensor(offset, dtype=torch.float32))
+
+    def normalize(self, key: str, x: torch.Tensor) -> torch.Tensor:
+        """x * scale + offset (broadcast over leading batch and time axes)."""
+        return x * getattr(self, f"{key}_scale") + getattr(self, f"{key}_offset")
+
+    def unnormalize(self, key: str, x: torch.Tensor) -> torch.Tensor:
+        """The inverse of `normalize`."""
+        return (x - getattr(self, f"{key}_offset")) / getattr(self, f"{key}_scale")
+
+    def summary(self) -> dict[str, list]:
+        """The parameters as nested lists (recorded in checkpoints for people to read)."""
+        return {name: buf.tolist() for name, buf in self.named_buffers()}

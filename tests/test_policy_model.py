@@ -1,0 +1,253 @@
+"""The policy's networks: encoder shapes, causality of the force convolution, the CLIP tower's
+loading, the action features, the normaliser, and that every parameter is trained."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+import pytest
+import torch
+
+from acp_drake.control.rotations import quat_normalize, quat_to_matrix
+from acp_drake.errors import UserError
+from acp_drake.policy.actions import (
+    decode_actions,
+    encode_actions,
+    pose_features,
+    pose_to_9d,
+    relative_pose,
+    stiffness_matrices,
+)
+from acp_drake.policy.config import ClipConfig, PolicyConfig
+from acp_drake.policy.model.clip_vit import ClipVisionTower
+from acp_drake.policy.model.conditional_unet1d import ConditionalUnet1D
+from acp_drake.policy.model.coordconv import CoordConv2d
+from acp_drake.policy.model.force_conv import CausalConvEncoder
+from acp_drake.policy.model.force_encoder import ForceEncoder
+from acp_drake.policy.model.fusion import TokenFusion
+from acp_drake.policy.model.image_encoder import ImageEncoder, crop_images
+from acp_drake.policy.model.resnet import ResNet18GN
+from acp_drake.policy.model.small_cnn import SmallCNN
+from acp_drake.policy.normalizer import Normalizer
+from tests.policy_data import random_obs, tiny_config
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    """One intra-op thread: the test machine's cores are shared, and spinning threads stall."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    yield
+    torch.set_num_threads(threads)
+
+
+def random_poses(rng, *shape):
+    return np.concatenate([rng.normal(size=shape + (3,)),
+                           quat_normalize(rng.normal(size=shape + (4,)))], axis=-1)
+
+
+def test_image_encoders_shapes():
+    resnet = ResNet18GN(3)
+    assert resnet(torch.randn(2, 3, 88, 88)).shape == (2, 512)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in resnet.modules())
+    assert sum(isinstance(m, torch.nn.GroupNorm) for m in resnet.modules()) > 10
+    assert SmallCNN()(torch.randn(2, 3, 88, 88)).shape == (2, 128)
+    config = PolicyConfig()  # the default: 96 px camera, random 88 px crops
+    encoder = ImageEncoder(config)
+    frames = torch.randint(0, 256, (2, 2, 3, 96, 96), dtype=torch.uint8)
+    assert encoder(frames).shape == (2, 2, config.d_model)
+
+
+def test_random_crop_in_training_only():
+    images = torch.arange(2 * 10 * 10, dtype=torch.float32).view(2, 1, 10, 10)
+    centre = crop_images(images, (6, 6), random=False)
+    assert torch.equal(centre, images[:, :, 2:8, 2:8])
+    torch.manual_seed(1)
+    crops = [crop_images(images, (6, 6), random=True) for _ in range(20)]
+    assert any(not torch.equal(c, centre) for c in crops)
+    for c in crops:  # each crop is a contiguous window of its own image
+        for b in range(2):
+            top, left = divmod(int(c[b, 0, 0, 0]) - 100 * b, 10)
+            assert torch.equal(c[b], images[b, :, top:top + 6, left:left + 6])
+    encoder = ImageEncoder(tiny_config()).eval()
+    frames = torch.randint(0, 256, (1, 2, 3, 32, 32), dtype=torch.uint8)
+    assert torch.equal(encoder(frames), encoder(frames))  # evaluation: deterministic
+
+
+def test_fft_force_encoder_is_resnet18_with_six_channels_and_coordconv():
+    config = PolicyConfig()
+    encoder = ForceEncoder(config)
+    first = encoder.backbone.stem[0]
+    assert isinstance(first, CoordConv2d) and first.conv.in_channels == 6 + 2
+    blocks = [m for m in encoder.backbone.modules() if type(m).__name__ == "BasicBlock"]
+    assert len(blocks) == 8  # ResNet-18: 2-2-2-2
+    assert encoder(torch.randn(3, 6, 30, 17)).shape == (3, config.d_model)
+
+
+def test_causal_convolution_shapes_and_causality():
+    encoder = CausalConvEncoder(6, 64, 768)
+    assert len(encoder.layers) == 5 and encoder.receptive_field == 32
+    x = torch.randn(2, 32, 6)
+    assert encoder(x).shape == (2, 768)
+    before = encoder.forward_sequence(x)
+    assert before.shape == (2, 768, 32)
+    for k in (0, 10, 31):
+        y = x.clone()
+        y[:, k] += 5.0
+        after = encoder.forward_sequence(y)
+        assert torch.allclose(after[..., :k], before[..., :k])  # the past ignores the future
+        assert not torch.allclose(after[..., k:], before[..., k:])
+    # The newest output sees every one of the 32 samples.
+    assert not torch.allclose(encoder(torch.cat([x[:, :1] + 1.0, x[:, 1:]], 1)), encoder(x))
+
+
+def test_clip_vit_loads_a_saved_state_dict(tmp_path):
+    tower = ClipVisionTower((32, 32), patch=16, width=64, layers=2, heads=1, output_dim=24)
+    path = tmp_path / "clip.pt"
+    torch.save({f"visual.{k}": v for k, v in tower.state_dict().items()}
+               | {"token_embedding.weight": torch.zeros(3, 3)}, path)
+    config = tiny_config(image_encoder="clip_vit", crop_size=[32, 32],
+                         encoder_input_size=[32, 32], clip=ClipConfig(weights=str(path)))
+    encoder = ImageEncoder(config).eval()
+    x = torch.randn(2, 3, 32, 32)
+    assert torch.allclose(encoder.backbone(x), tower(x))
+    assert (config.clip.width, config.clip.layers, config.clip.output_dim) == (64, 2, 24)
+    bigger = ClipVisionTower.from_weights(path, (48, 48))  # positional embedding resampled
+    assert bigger.positional_embedding.shape == (3 * 3 + 1, 64)
+    assert bigger(torch.randn(1, 3, 48, 48)).shape == (1, 24)
+    (tmp_path / "bad.pt").write_text("not weights")
+    with pytest.raises(UserError, match="cannot read"):
+        ClipVisionTower.from_weights(tmp_path / "bad.pt", (32, 32))
+    with pytest.raises(UserError, match="not found"):
+        ClipVisionTower.from_weights(tmp_path / "missing.pt", (32, 32))
+
+
+def test_fusion_and_unet_shapes():
+    fusion = TokenFusion(6, 32, 4)
+    assert fusion(torch.randn(2, 6, 32)).shape == (2, 6 * 32)
+    unet = ConditionalUnet1D(38, 50, [16, 32, 64])
+    out = unet(torch.randn(2, 16, 38), torch.tensor([0, 49]), torch.randn(2, 50))
+    assert out.shape == (2, 16, 38)
+
+
+@pytest.mark.parametrize("variant,encoder", [("acp", "resnet18_gn"), ("acp_conv", "small_cnn"),
+                                             ("compliant", "clip_vit")])
+def test_every_parameter_gets_a_gradient(variant, encoder):
+    from acp_drake.policy.acp_policy import ACPPolicy
+
+    extra = {}
+    if encoder == "clip_vit":
+        extra = {"crop_size": [32, 32], "encoder_input_size": [32, 32],
+                 "clip": ClipConfig(width=64, layers=1, heads=2, output_dim=16)}
+    config = tiny_config(variant, "wipe", image_encoder=encoder, **extra)
+    policy = ACPPolicy(config)
+    rng = np.random.default_rng(0)
+    from acp_drake.policy.features import model_inputs
+
+    items = [model_inputs(random_obs(config, rng), config) for _ in range(3)]
+    batch = {k: torch.from_numpy(np.stack([i[k] for i in items])) for k in items[0]}
+    batch["action"] = torch.randn(3, config.horizon, config.action_dim)
+    policy.compute_loss(batch).backward()
+    names = [n for n, p in policy.named_parameters() if p.grad is None or not
+             torch.any(p.grad != 0) or not torch.all(torch.isfinite(p.grad))]
+    assert names == []
+    assert any(n.startswith("obs_encoder.forces.") for n, _ in policy.named_parameters())
+    assert any(n.startswith("obs_encoder.fusion.") for n, _ in policy.named_parameters())
+
+
+def test_action_features_round_trip_and_frames():
+    rng = np.random.default_rng(1)
+    observed, ref, virt = random_poses(rng), random_poses(rng, 16), random_poses(rng, 16)
+    k = rng.uniform(200, 5000, 16)
+    action = encode_actions(ref, observed, virt, k)
+    assert action.shape == (16, 19)
+    out = decode_actions(action, observed)
+    for key, want in (("reference_pose", ref), ("virtual_target", virt)):
+        got = out[key]
+        assert np.allclose(got[:, :3], want[:, :3])
+        assert np.allclose(np.abs(np.sum(got[:, 3:] * want[:, 3:], -1)), 1.0)
+    assert np.allclose(out["stiffness"], k)
+    # The 6-D rotation is the first two COLUMNS of R.
+    R = quat_to_matrix(observed[3:])
+    assert np.allclose(pose_to_9d(observed)[3:], np.r_[R[:, 0], R[:, 1]])
+    # Relative to the observed pose: the observed pose is the identity.
+    assert np.allclose(pose_to_9d(relative_pose(observed, observed)),
+                       [0, 0, 0, 1, 0, 0, 0, 1, 0], atol=1e-12)
+    features = pose_features(random_poses(rng, 3))
+    assert features.shape == (36,) and np.allclose(features[18:27], [0, 0, 0, 1, 0, 0, 0, 1, 0])
+
+
+def test_baselines_produce_their_uniform_stiffness():
+    rng = np.random.default_rng(2)
+    observed, ref = random_poses(rng), random_poses(rng, 16)
+    for variant, k in (("stiff", 5000.0), ("compliant", 500.0)):
+        config = PolicyConfig().for_variant(variant)
+        assert config.action_dim_per_arm == 9 and config.decoder_k_high == k
+        out = decode_actions(encode_actions(ref, observed), observed, config.uniform_stiffness)
+        assert np.allclose(out["virtual_target"], out["reference_pose"])
+        K = stiffness_matrices(out, k_high=config.decoder_k_high)
+        assert np.allclose(K, k * np.eye(3))
+    acp = PolicyConfig()
+    assert acp.action_dim == 38 and acp.for_task("flip").action_dim == 19
+    virt = ref.copy()
+    virt[:, 2] -= 0.01  # pressing 1 cm down with k = 300 N/m
+    K = stiffness_matrices({"reference_pose": ref, "virtual_target": virt,
+                            "stiffness": np.full(16, 300.0)}, acp.decoder_k_high)
+    assert np.allclose(K[:, 2, 2], 300.0) and np.allclose(K[:, 0, 0], 5000.0)
+
+
+def test_normalizer_maps_to_unit_range_and_leaves_rotations():
+    config = tiny_config("acp_conv")
+    rng = np.random.default_rng(3)
+    action = rng.normal(size=(50, config.horizon, config.action_dim)) * 3 + 1
+    pose = rng.normal(size=(50, 36))
+    force = rng.normal(size=(50, 1, config.conv_samples, 6)) * 4 + 2
+    normalizer = Normalizer(config).fit(action, pose, force)
+    a = normalizer.normalize("action", torch.tensor(action, dtype=torch.float32)).numpy()
+    position = np.r_[0:3, 9:12, 18]
+    assert np.allclose(a[..., position].min(axis=(0, 1)), -1, atol=1e-5)
+    assert np.allclose(a[..., position].max(axis=(0, 1)), 1, atol=1e-5)
+    assert np.allclose(a[..., 3:9], action[..., 3:9], atol=1e-5)
+    back = normalizer.unnormalize("action", torch.tensor(a)).numpy()
+    assert np.allclose(back, action, atol=1e-4)
+    f = normalizer.normalize("force", torch.tensor(force, dtype=torch.float32)).numpy()
+    assert np.allclose(f.mean(axis=(0, 2)), 0, atol=1e-4)
+    assert np.allclose(f.std(axis=(0, 2)), 1, atol=1e-3)
+    flat = Normalizer(config).fit(np.ones_like(action), pose)  # constant: centred, not blown up
+    assert torch.allclose(flat.action_scale, torch.ones_like(flat.action_scale))
+
+
+def test_config_presets_and_validation():
+    paper = PolicyConfig.paper("wipe")
+    assert (paper.image_encoder, paper.unet.down_dims, paper.num_inference_steps,
+            paper.train.batch_size, paper.horizon) == ("clip_vit", [256, 512, 1024], 16, 128, 32)
+    assert PolicyConfig().for_variant("acp_conv").force_encoder == "conv"
+    with pytest.raises(UserError, match="variant"):
+        PolicyConfig().for_variant("soft")
+    with pytest.raises(UserError, match="execute_steps"):
+        dc.replace(PolicyConfig(), execute_steps=17).validate()
+
+
+def test_frame_token_cache_changes_nothing_but_the_cost():
+    from acp_drake.policy.acp_policy import ACPPolicy
+    from acp_drake.policy.features import model_inputs
+
+    config = tiny_config("acp", "wipe")
+    policy = ACPPolicy(config).eval()
+    rng = np.random.default_rng(4)
+    obs = random_obs(config, rng)
+    batch = {k: torch.from_numpy(v)[None] for k, v in model_inputs(obs, config).items()}
+    want = policy.sample(batch, generator=torch.Generator().manual_seed(0))  # no cache
+    policy.observe({"images": obs["images"][:, :1]})  # the older frames arrive first
+    assert len(policy._frame_tokens) == 2
+    got = policy.predict_action(obs, generator=torch.Generator().manual_seed(0))
+    assert len(policy._frame_tokens) == 4
+    decoded = decode_actions(want[0, :, :19].double().numpy(), obs["poses"][0, -1])
+    assert np.allclose(got["reference_pose"][0], decoded["reference_pose"], atol=1e-6)
+    with torch.no_grad():  # new weights: the cached tokens are dropped
+        next(policy.parameters()).add_(1.0)
+    policy.predict_action(obs)
+    assert len(policy._frame_tokens) == 4
+    assert policy._frame_tokens_version == sum(p._version for p in policy.parameters())

@@ -1,0 +1,207 @@
+"""The PolicySystem in a diagram: it observes at 10 Hz, executes a plan, re-plans at the
+configured step from where the last plan had got to, interpolates poses and holds stiffness in
+between; a trained-policy instance drives the station through the decoder, and the baselines
+come out with their uniform stiffness."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from pydrake.common.value import AbstractValue
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.sensors import ImageRgba8U
+
+from acp_drake.policy.acp_policy import ACPPolicy
+from acp_drake.systems.compliance_decoder import ComplianceDecoder
+from acp_drake.systems.policy_system import PolicySystem
+from acp_drake.systems.spectrogram_encoder import SpectrogramEncoder
+from tests.policy_data import tiny_config
+
+SPEED = 0.1  # the fake world's tool moves along x at this speed [m/s]
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    yield
+    torch.set_num_threads(threads)
+
+
+class FakeWorld(LeafSystem):
+    """A tool pose moving along x, and a camera image whose pixels count the 0.1 s ticks."""
+
+    def __init__(self, size: int = 32) -> None:
+        super().__init__()
+        self._size = size
+        self.DeclareVectorOutputPort("pose", 7, self._pose, {self.time_ticket()})
+        self.DeclareAbstractOutputPort("image", lambda: AbstractValue.Make(
+            ImageRgba8U(size, size)), self._image, {self.time_ticket()})
+
+    def _pose(self, context, output: BasicVector) -> None:
+        output.SetFromVector([0.5 + SPEED * context.get_time(), 0, 0.2, 0, 1, 0, 0])
+
+    def _image(self, context, output) -> None:
+        image = ImageRgba8U(self._size, self._size)
+        image.mutable_data[:] = int(round(10 * context.get_time()))
+        output.set_value(image)
+
+
+class Recorder:
+    """Passes predict_action through to `policy` and keeps the observations."""
+
+    def __init__(self, policy) -> None:
+        self.policy, self.config, self.observations = policy, policy.config, []
+
+    def predict_action(self, obs: dict) -> dict:
+        self.observations.append(obs)
+        return self.policy.predict_action(obs)
+
+
+class FakePolicy:
+    """Waypoint j: the observed pose moved 1 cm per waypoint along x; the virtual target 1 cm
+    below it; k = 100 j."""
+
+    def __init__(self, horizon: int = 16) -> None:
+        self.horizon = horizon
+        self.observations = []
+
+    def predict_action(self, obs: dict) -> dict:
+        self.observations.append(obs)
+        pose = obs["poses"][:, -1]
+        j = np.arange(1, self.horizon + 1)
+        ref = np.repeat(pose[:, None], self.horizon, axis=1)
+        ref[..., 0] += 0.01 * j
+        virt = ref.copy()
+        virt[..., 2] -= 0.01
+        return {"reference_pose": ref, "virtual_target": virt,
+                "stiffness": np.tile(100.0 * j, (pose.shape[0], 1))}
+
+
+def build(system: PolicySystem, force_size: int):
+    builder = DiagramBuilder()
+    builder.AddSystem(system)
+    world = builder.AddSystem(FakeWorld())
+    builder.Connect(world.GetOutputPort("pose"), system.GetInputPort("arm_pose"))
+    builder.Connect(world.GetOutputPort("image"), system.GetInputPort("arm_color_image"))
+    force = builder.AddSystem(ConstantVectorSource(np.zeros(force_size)))
+    if force_size == 6000:  # the sensor's raw buffer, through the spectrogram system
+        encoder = builder.AddSystem(SpectrogramEncoder())
+        builder.Connect(force.get_output_port(), encoder.get_input_port())
+        force = encoder
+    builder.Connect(force.get_output_port(), system.GetInputPort("arm_force"))
+    decoder = builder.AddSystem(ComplianceDecoder(k_high=system.decoder_k_high))
+    for port in ("reference_pose", "virtual_target", "stiffness_k"):
+        builder.Connect(system.GetOutputPort(f"arm_{port}"), decoder.GetInputPort(port))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.Initialize()
+    return simulator, diagram, decoder
+
+
+def outputs(system, simulator, t: float) -> dict:
+    simulator.AdvanceTo(t)
+    context = system.GetMyContextFromRoot(simulator.get_context())
+    return {p: system.GetOutputPort(f"arm_{p}").Eval(context) for p in
+            ("reference_pose", "virtual_target", "stiffness_k")} | {
+        "plans": int(system.GetOutputPort("plan_count").Eval(context)[0])}
+
+
+def test_executes_a_plan_and_replans_at_the_configured_step():
+    fake = FakePolicy()
+    system = PolicySystem(fake, arm_names=["arm"], execute_steps=5, image_size=(32, 32),
+                          tick_offset=0.0)
+    simulator, _, _ = build(system, 6 * 30 * 17)
+    out = outputs(system, simulator, 0.05)  # half-way to the first waypoint
+    assert out["plans"] == 1
+    assert out["reference_pose"][0] == pytest.approx(0.5 + 0.005)
+    assert out["virtual_target"][2] == pytest.approx(0.2 - 0.005)
+    assert out["stiffness_k"][0] == 100.0  # the k of the waypoint being approached
+    out = outputs(system, simulator, 0.25)
+    assert out["reference_pose"][0] == pytest.approx(0.5 + 0.025)
+    assert out["stiffness_k"][0] == 300.0
+    out = outputs(system, simulator, 0.45)
+    assert out["plans"] == 1 and out["reference_pose"][0] == pytest.approx(0.545)
+    # At 0.5 s (5 waypoints) it re-plans from the waypoint it reached (0.55), towards the new
+    # plan's first waypoint: the pose observed at 0.5 s (0.55) + 1 cm.
+    out = outputs(system, simulator, 0.55)
+    assert out["plans"] == 2
+    assert out["reference_pose"][0] == pytest.approx(0.5 * (0.55 + 0.56))
+    out = outputs(system, simulator, 1.62)
+    assert out["plans"] == 4  # 0, 0.5, 1.0 and 1.5 s
+    assert len(fake.observations) == 4
+    # The observation history, oldest first: poses at t - 0.2, t - 0.1, t; frames t - 0.1, t.
+    obs = fake.observations[1]
+    assert np.allclose(obs["poses"][0, :, 0], 0.5 + SPEED * np.array([0.3, 0.4, 0.5]))
+    assert obs["images"].shape == (1, 2, 32, 32, 3)
+    assert list(obs["images"][0, :, 0, 0, 0]) == [4, 5]
+    assert obs["force"].shape == (1, 6, 30, 17)
+    first = fake.observations[0]  # at the start the history is the first observation
+    assert np.allclose(first["poses"][0, :, 0], 0.5)
+
+
+def test_continuous_at_every_replan_and_waypoints_on_the_tick():
+    system = PolicySystem(FakePolicy(), arm_names=["arm"], execute_steps=3, image_size=(32, 32),
+                          tick_offset=0.0)
+    simulator, _, _ = build(system, 6 * 30 * 17)
+    times = np.arange(0.0, 1.0, 0.002)
+    xs = [outputs(system, simulator, t)["reference_pose"][0] for t in times]
+    assert np.max(np.abs(np.diff(xs))) < 0.01 * 0.002 / 0.1 + 1e-9  # no jumps anywhere
+    on_tick = [outputs(system, simulator, t)["reference_pose"][0] for t in (1.1, 1.2)]
+    assert np.allclose(on_tick, [0.5 + SPEED * 0.9 + 0.02, 0.5 + SPEED * 0.9 + 0.03])
+
+
+@pytest.mark.parametrize("variant,k", [("stiff", 5000.0), ("compliant", 500.0), ("acp", None)])
+def test_trained_policy_instance_in_the_diagram_and_baseline_stiffness(variant, k):
+    config = tiny_config(variant, "flip")
+    policy = ACPPolicy(config).eval()
+    system = PolicySystem.from_policy(policy, arm_names=["arm"], execute_steps=4)
+    assert system.force_input == "spectrogram" and system.decoder_k_high == (k or 5000.0)
+    simulator, diagram, decoder = build(system, 6000)
+    for t in (0.05, 0.33, 0.61):
+        simulator.AdvanceTo(t)
+        K = decoder.GetOutputPort("stiffness").Eval(
+            decoder.GetMyContextFromRoot(simulator.get_context())).reshape(3, 3)
+        if k is not None:
+            assert np.allclose(K, k * np.eye(3))
+        else:
+            assert np.allclose(K, K.T) and np.all(np.linalg.eigvalsh(K) >= -1e-9)
+    context = system.GetMyContextFromRoot(simulator.get_context())
+    assert system.GetOutputPort("plan_count").Eval(context)[0] == 2  # at 0.001 and 0.401 s
+
+
+def test_policy_drives_the_station_through_the_decoder(wipe_scenario):
+    from acp_drake.config import WristCameraConfig
+    from acp_drake.policy.deploy import add_policy_system
+    from acp_drake.station.cameras import add_wrist_cameras
+    from acp_drake.station.station import add_station
+
+    config = tiny_config("acp", "flip")
+    policy = ACPPolicy(config).eval()
+    # Tiny ranges: an untrained policy's waypoints stay within millimetres of the tool.
+    policy.normalizer.fit(np.random.default_rng(0).uniform(-1e-3, 1e-3, (10, 16, 19)) +
+                          np.r_[0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 1, 0, 3000],
+                          np.zeros((10, 36)))
+    builder = DiagramBuilder()
+    station = add_station(builder, wipe_scenario)
+    cameras = add_wrist_cameras(builder, station, WristCameraConfig(size=[32, 32]))
+    names = [arm.config.name for arm in station.arms]
+    recorder = Recorder(policy)
+    wiring = add_policy_system(builder, station, cameras,
+                               PolicySystem.from_policy(recorder, arm_names=names))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.Initialize()
+    simulator.AdvanceTo(0.25)
+    context = wiring.policy.GetMyContextFromRoot(simulator.get_context())
+    assert wiring.policy.GetOutputPort("plan_count").Eval(context)[0] == 1
+    target = wiring.decoders[0].GetOutputPort("target_pose").Eval(
+        wiring.decoders[0].GetMyContextFromRoot(simulator.get_context()))
+    start = station.arms[0].X_WT0.translation()
+    assert np.linalg.norm(target[:3] - start) < 0.02
+    # The first tick, 1 ms after the camera's first capture, sees that frame (not a blank).
+    assert recorder.observations[0]["images"].mean() > 10
