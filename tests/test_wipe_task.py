@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import math
 import tempfile
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -14,6 +16,15 @@ from acp_drake.config import DIAGRAMS_DIR, load_scenario
 from acp_drake.control.hand import HandTarget, hand_wrench
 from acp_drake.run import build_teacher_diagram, run
 from acp_drake.systems.object_push import ObjectPush
+from acp_drake.tasks.vase import VaseShape, make_grid
+from acp_drake.tasks.wipe_teacher import (
+    CLEAN_HALF_BAND,
+    MAX_FACING_ANGLE,
+    VaseSurface,
+    WipePlan,
+    max_up_tilt,
+    tool_rotation_facing,
+)
 
 
 def test_hand_is_soft_along_the_normal_and_stiff_across():
@@ -92,3 +103,56 @@ def test_teacher_episode_engages_the_vase_and_reports_the_metrics():
     assert holder_peak > 0.5  # the holding sponge reached the vase and presses on it
     assert summary["failure"] in (None, "force_limit", "mark_left", "too_many_wipes")
     assert summary["success"] == (summary["failure"] is None)
+
+
+def test_tool_never_points_up_more_than_the_wrist_clearance_allows():
+    normal = np.array([1.0, 0.0, -0.3])  # a vase widening upwards: the normal points down
+    up = np.array([0.0, 0.0, 1.0])
+    R = tool_rotation_facing(normal, up)
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+    assert abs(R[2, 2]) < 1e-12  # the tool axis is level: the wrist stays at the TCP's height
+    assert max_up_tilt(0.05) == 0.0 and max_up_tilt(0.2) > 0.3
+    flush = tool_rotation_facing(normal, up, max_up_tilt(0.3))
+    np.testing.assert_allclose(flush[:, 2], -normal / np.linalg.norm(normal))
+
+
+def _plan(shape: VaseShape, grid) -> WipePlan:
+    """A wiping plan for a vase at the origin with the arm's home towards -y."""
+    return WipePlan(VaseSurface(shape, 0), grid, force=5.0, speed=0.04, max_strokes=5,
+                    start_time=0.0, on_force=0.8, off_force=0.3,
+                    home=np.array([0.0, -0.3, 0.1]))
+
+
+def test_next_stroke_covers_a_rim_the_last_one_left():
+    shape = VaseShape(height=0.22, radii=(0.07, 0.07, 0.07))
+    grid = make_grid(shape, (-math.pi / 2 - 0.3, -math.pi / 2 + 0.3), (0.06, 0.14))
+    grid.dirty[:3] = True  # the bottom and top rims of a tall mark, the middle wiped
+    grid.dirty[-3:] = True
+    plan = _plan(shape, grid)
+    state = plan.initial_state()
+    obs = SimpleNamespace(task_info=grid.dirty.ravel().astype(float), body_poses=[RigidTransform()])
+    assert plan._plan_stroke(state, obs)
+    rims = [grid.z[:3], grid.z[-3:]]
+    assert any(np.all(np.abs(rim - state[5]) <= CLEAN_HALF_BAND) for rim in rims)
+
+
+def test_stroke_stays_within_the_arms_comfortable_side_of_the_vase():
+    shape = VaseShape(height=0.22, radii=(0.07, 0.07, 0.07))
+    grid = make_grid(shape, (-math.pi / 2 - 1.6, -math.pi / 2 + 1.6), (0.09, 0.11))
+    grid.dirty[:] = True
+    plan = _plan(shape, grid)
+    state = plan.initial_state()
+    obs = SimpleNamespace(task_info=grid.dirty.ravel().astype(float), body_poses=[RigidTransform()])
+    assert plan._plan_stroke(state, obs)
+    np.testing.assert_allclose(sorted(state[3:5]), [-math.pi / 2 - MAX_FACING_ANGLE,
+                                                    -math.pi / 2 + MAX_FACING_ANGLE])
+
+
+def test_no_wipe_is_counted_before_the_sponge_touches_the_vase():
+    # The wiping hand starts at 1.5 s; before that the sensor reads only the tool settling,
+    # which once counted as a stroke (seed 1005) although the sponge was in free air.
+    scenario = load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml", scenario_text=(
+        "{policy: teacher, random_seed: 1005, simulation_duration: 1.4, "
+        "wipe: {scenario: train, camera: {enabled: false}}}"))
+    summary = run(scenario=scenario, progress=False)
+    assert summary["wipes"] == 0

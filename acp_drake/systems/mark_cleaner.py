@@ -21,8 +21,9 @@ class MarkCleaner(LeafSystem):
     Every `period` it reads the plant's contact results and, for the hydroelastic contact
     between the sponge and the vase, wipes the cells under faces whose pressure exceeds
     `pressure_threshold` while the sponge slides faster than `speed_threshold` (vase.wipe_cells).
-    A wipe is one contact stroke: contact on (sensor force above `on_force`) to off (below
-    `off_force` for `release_time` seconds, so that chatter does not count as strokes).
+    A wipe is one contact stroke: contact on (sponge-vase contact patch and sensor force above
+    `on_force`) to off (force below `off_force`, or no patch, for `release_time` seconds, so
+    that chatter does not count as strokes).
 
     Input ports: contact_results, body_poses, body_spatial_velocities (the plant's),
     wrench_world (the wiping arm's compensated sensor wrench).
@@ -76,9 +77,13 @@ class MarkCleaner(LeafSystem):
         force = float(np.linalg.norm(self._wrench.Eval(context)[:3]))
         n, t = self._n, context.get_time()
         in_contact = state[n + 1] > 0.5
-        if force > self._on:
+        # A stroke needs the sponge's contact patch on the vase, not just a sensor force: the
+        # tool's own inertia and the approach's ringing read as force in free air.
+        faces = self._pressing_faces(context)
+        touching = faces is not None
+        if force > self._on and touching:
             state[n + 1], state[n + 2] = 1.0, -1.0
-        elif in_contact and force < self._off:
+        elif in_contact and (force < self._off or not touching):
             if state[n + 2] < 0.0:
                 state[n + 2] = t  # the release starts
             elif t - state[n + 2] >= self._release_time:
@@ -86,7 +91,6 @@ class MarkCleaner(LeafSystem):
                 state[n] += 1.0
         elif in_contact:
             state[n + 2] = -1.0
-        faces = self._pressing_faces(context)
         if faces is not None:
             # A working copy: the dirty flags live in the context, not in the shared grid.
             grid = dc.replace(self._mark, dirty=self.dirty_grid(context).copy())

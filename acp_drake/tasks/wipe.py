@@ -32,6 +32,8 @@ from acp_drake.tasks.vase import (
 MARK_SIZE_OF_SCENARIO = {"train": "random", "small_mark": "small", "large_mark": "large",
                          "perturb_before_contact": "small", "perturb_after_contact": "small"}
 VASE_MODEL = "vase"
+# The vase's foot: a thin compliant disc under the base [m], [Pa].
+FOOT_THICKNESS, FOOT_PROTRUSION, FOOT_MODULUS = 0.004, 0.0005, 5e6
 
 
 @dc.dataclass
@@ -84,7 +86,11 @@ def draw_scene(config: WipeTaskConfig, rng: np.random.Generator) -> WipeScene:
 
 def vase_sdf_text(shape: VaseShape, obj_name: str, config: WipeTaskConfig) -> str:
     """A free rigid-hydroelastic vase: the closed mesh for visual and collision, mass
-    properties of the solid of revolution."""
+    properties of the solid of revolution, and a stiff compliant foot just below the base.
+
+    The foot makes the vase stand on a pressure patch rather than the single point of a
+    rigid-rigid fallback contact: a patch has torsional friction, so the wiping drag does not
+    spin the vase about its axis."""
     z = np.linspace(0.0, shape.height, 200)
     r2 = shape.radius(z) ** 2
     volume = np.trapezoid(np.pi * r2, z)
@@ -111,6 +117,19 @@ def vase_sdf_text(shape: VaseShape, obj_name: str, config: WipeTaskConfig) -> st
         <geometry><mesh><uri>{obj_name}</uri></mesh></geometry>
         <drake:proximity_properties>
           <drake:rigid_hydroelastic/>
+          <drake:mu_dynamic>{mu}</drake:mu_dynamic>
+          <drake:mu_static>{mu}</drake:mu_static>
+        </drake:proximity_properties>
+      </collision>
+      <collision name="foot">
+        <pose>0 0 {FOOT_THICKNESS / 2 - FOOT_PROTRUSION:.6f} 0 0 0</pose>
+        <geometry><cylinder><radius>{0.9 * float(shape.radius(0.0)):.6f}</radius>
+          <length>{FOOT_THICKNESS}</length></cylinder></geometry>
+        <drake:proximity_properties>
+          <drake:compliant_hydroelastic/>
+          <drake:hydroelastic_modulus>{FOOT_MODULUS:.3g}</drake:hydroelastic_modulus>
+          <drake:mesh_resolution_hint>0.01</drake:mesh_resolution_hint>
+          <drake:hunt_crossley_dissipation>5.0</drake:hunt_crossley_dissipation>
           <drake:mu_dynamic>{mu}</drake:mu_dynamic>
           <drake:mu_static>{mu}</drake:mu_static>
         </drake:proximity_properties>

@@ -24,12 +24,31 @@ NORMAL_STIFFNESS = 40.0  # the hand is soft along the contact normal [N/m]
 SPONGE_HALF_LENGTH = 0.035  # the sponge's long side runs up the vase [m]
 SPONGE_HALF_WIDTH = 0.025
 STROKE_LEAD = 0.012  # how far the hand leads the sponge along a stroke [m]
+# The UR5e's wrist (wrist_2/3 links, about 4.5 cm in radius) sits this far behind the TCP on the
+# tool axis: a tool pointing up into a low surface puts the wrist into the table [m].
+WRIST_BEHIND_TCP = 0.24
+WRIST_CLEARANCE = 0.065  # the wrist axis' least height above the table [m]
+# A stroke ends where the surface turns more than this from facing the wiping arm: beyond it the
+# arm stretches towards its elbow singularity (a vase turning under the sponge drags it there).
+MAX_FACING_ANGLE = math.radians(70.0)
+CLEAN_HALF_BAND = 0.022  # half the height a stroke reliably cleans (the sponge's pressed middle)
 
 
-def tool_rotation_facing(normal_W: np.ndarray, up_W: np.ndarray) -> np.ndarray:
+def max_up_tilt(height: float) -> float:
+    """The largest upward tilt of the tool axis [rad] that keeps the wrist above the table with
+    the TCP at `height`."""
+    return math.asin(float(np.clip((height - WRIST_CLEARANCE) / WRIST_BEHIND_TCP, 0.0, 1.0)))
+
+
+def tool_rotation_facing(normal_W: np.ndarray, up_W: np.ndarray,
+                         up_tilt_limit: float = 0.0) -> np.ndarray:
     """Tool rotation with z into the surface (-normal) and x along `up` (the sponge's long side
-    up the vase)."""
+    up the vase); the tool axis points at most `up_tilt_limit` above horizontal (wrist
+    clearance, see max_up_tilt)."""
     z = -normal_W / np.linalg.norm(normal_W)
+    if z[2] > math.sin(up_tilt_limit):
+        z = _horizontal(z) * math.cos(up_tilt_limit) + np.array([0.0, 0.0,
+                                                                  math.sin(up_tilt_limit)])
     x = up_W - (up_W @ z) * z
     x /= np.linalg.norm(x)
     return np.column_stack([x, np.cross(z, x), z])
@@ -84,7 +103,7 @@ class HoldPlan:
 
     state_size = 4  # phase (0 approach, 1 press), the hold point in world (3)
     APPROACH, PRESS = 0, 1
-    HOLD_STIFFNESS = 250.0  # [N/m], along the normal too
+    HOLD_STIFFNESS = 600.0  # [N/m], along the normal too
     HOLD_DEPTH = 0.003  # the hold point lies this far inside the surface [m]
 
     def __init__(self, surface: VaseSurface, theta: float, z: float, force: float,
@@ -106,8 +125,10 @@ class HoldPlan:
                 state[1:4] = p - self.HOLD_DEPTH * n
             return state, HandTarget(position=_approach(p_tool, pre), rotation=R,
                                      stiffness=FREE_STIFFNESS, damping=FREE_DAMPING)
+        # The hold point itself, not a capped reach towards it: the hand resists the vase
+        # being dragged away by the wiping arm with a force that grows with the drift.
         hold = state[1:4]
-        return state, HandTarget(position=_approach(p_tool, hold), rotation=R, normal=-n,
+        return state, HandTarget(position=hold.copy(), rotation=R, normal=-n,
                                  normal_force=self._force, stiffness=self.HOLD_STIFFNESS,
                                  stiffness_normal=self.HOLD_STIFFNESS, damping=FREE_DAMPING)
 
@@ -117,13 +138,14 @@ class WipePlan:
 
     Per stroke: approach a point STANDOFF off the surface at the stroke's start, move in until
     the sponge touches, slide along the vase's circumference across the mark while pushing with
-    `force` along the normal, then lift off. Strokes are planned from the remaining mark's
-    bounding box (privileged knowledge), alternating direction, at most `max_strokes`.
+    `force` along the normal, then lift off. Strokes are planned from the remaining mark's cells
+    (privileged knowledge), alternating direction, at most `max_strokes`.
     """
 
     # state: phase, stroke count, phase start time, stroke theta from, to, z, current theta
     state_size = 7
     WAIT, APPROACH, TOUCH, STROKE, LIFT, DONE = range(6)
+    LIFT_TIME = 1.5  # [s]
 
     def __init__(self, surface: VaseSurface, mark: MarkGrid, *, force: float, speed: float,
                  max_strokes: int, start_time: float, on_force: float, off_force: float,
@@ -137,23 +159,40 @@ class WipePlan:
     def initial_state(self) -> np.ndarray:
         return np.array([self.WAIT, 0, 0, 0, 0, 0, 0], dtype=float)
 
-    def _plan_stroke(self, state: np.ndarray, dirty: np.ndarray) -> bool:
-        """Sets the next stroke in `state` from the remaining cells; False when done."""
+    def _facing_theta(self, body_poses, near: float) -> float:
+        """The vase angle whose surface faces the wiping arm (towards its home pose)."""
+        p_V = body_poses[self._surface.vase_body_index].translation()
+        return self._surface.theta_of(body_poses, p_V + _horizontal(self._home - p_V), near)
+
+    def _plan_stroke(self, state: np.ndarray, obs) -> bool:
+        """Sets the next stroke in `state` from the remaining cells; False when done.
+
+        The stroke's height is the one whose cleaned band covers the most remaining area (so
+        later strokes go for the rims an earlier one left), its span the dirty cells' within
+        that band plus a margin, kept within MAX_FACING_ANGLE of facing the arm."""
         grid = self._mark
-        grid_now = dc.replace(grid, dirty=dirty.reshape(grid.dirty.shape) > 0.5)
-        box = mark_bounding_box(grid_now)
-        if box is None or is_clean_enough(grid_now) or state[1] >= self._max_strokes:
+        grid_now = dc.replace(grid, dirty=obs.task_info.reshape(grid.dirty.shape) > 0.5)
+        if (mark_bounding_box(grid_now) is None or is_clean_enough(grid_now)
+                or state[1] >= self._max_strokes):
             return False
-        theta_lo, theta_hi, z_lo, z_hi = box
-        z = 0.5 * (z_lo + z_hi)
-        if z_hi - z_lo > 2 * SPONGE_HALF_LENGTH - 0.01:  # tall: start with the upper part
-            z = z_hi - SPONGE_HALF_LENGTH + 0.01 if state[1] % 2 == 0 else \
-                z_lo + SPONGE_HALF_LENGTH - 0.01
+        row_area = (grid_now.dirty * grid.area).sum(axis=1)
+        covered = np.array([row_area[np.abs(grid.z - z) <= CLEAN_HALF_BAND].sum()
+                            for z in grid.z])
+        best = np.flatnonzero(covered >= covered.max() - 1e-12)
+        last = best[0]
+        while last + 1 in best:  # the middle of the first run of best heights
+            last += 1
+        z = 0.5 * (grid.z[best[0]] + grid.z[last])
+        cols = np.flatnonzero(grid_now.dirty[np.abs(grid.z - z) <= CLEAN_HALF_BAND].any(axis=0))
         r = float(self._surface.shape.radius(z))
         margin = (SPONGE_HALF_WIDTH + 0.01) / r
-        span = (theta_lo - margin, theta_hi + margin)
-        if state[1] % 2 == 1:
-            span = span[::-1]
+        lo = grid.theta0 + cols.min() * grid.dtheta - margin
+        hi = grid.theta0 + (cols.max() + 1) * grid.dtheta + margin
+        facing = self._facing_theta(obs.body_poses, 0.5 * (lo + hi))
+        lo, hi = max(lo, facing - MAX_FACING_ANGLE), min(hi, facing + MAX_FACING_ANGLE)
+        if hi - lo < 2.0 * margin:  # the mark has turned away out of reach
+            return False
+        span = (hi, lo) if state[1] % 2 == 1 else (lo, hi)
         state[3], state[4], state[5], state[6] = span[0], span[1], z, span[0]
         return True
 
@@ -164,17 +203,17 @@ class WipePlan:
         force = float(np.linalg.norm(obs.contact_force_W))
         if phase == self.WAIT:
             if t >= self._start:
-                state[0] = self.APPROACH if self._plan_stroke(state, obs.task_info) \
+                state[0] = self.APPROACH if self._plan_stroke(state, obs) \
                     else self.DONE
                 state[2] = t
             return state, HandTarget(position=self._home, rotation=R_tool,
                                      stiffness=FREE_STIFFNESS, damping=FREE_DAMPING)
-        if phase == self.DONE:
-            return state, HandTarget(position=self._home, rotation=R_tool,
+        if phase == self.DONE:  # a calm reach home (a spring at home would swing the arm back)
+            return state, HandTarget(position=_approach(p_tool, self._home), rotation=R_tool,
                                      stiffness=FREE_STIFFNESS, damping=FREE_DAMPING)
         theta, z = state[6], state[5]
         p, n, up = self._surface.frame(obs.body_poses, theta, z)
-        R = tool_rotation_facing(n, up)
+        R = tool_rotation_facing(n, up, max_up_tilt(p[2]))
         if phase == self.APPROACH:
             # Go round the vase at the standoff distance (never through it): step from the
             # tool's own angle and height towards the stroke's start, then in.
@@ -189,7 +228,7 @@ class WipePlan:
             if np.linalg.norm(p_tool - (p + STANDOFF * _horizontal(n))) < 0.012:
                 state[0], state[2] = self.TOUCH, t
             return state, HandTarget(position=_approach(p_tool, goal),
-                                     rotation=tool_rotation_facing(m, u),
+                                     rotation=tool_rotation_facing(m, u, max_up_tilt(goal[2])),
                                      stiffness=FREE_STIFFNESS, damping=FREE_DAMPING)
         if phase == self.TOUCH:
             if force > self._on or t - state[2] > 3.0:
@@ -206,20 +245,25 @@ class WipePlan:
             direction = math.copysign(1.0, state[4] - state[3])
             theta_tool = self._surface.theta_of(obs.body_poses, p_tool, near=theta)
             state[6] = theta_tool + direction * STROKE_LEAD / r
-            if direction * (theta_tool - state[4]) >= 0.0:
+            facing = self._facing_theta(obs.body_poses, theta_tool)
+            if (direction * (theta_tool - state[4]) >= 0.0
+                    or abs(theta_tool - facing) > MAX_FACING_ANGLE):
                 state[0], state[2] = self.LIFT, t
             p, n, up = self._surface.frame(obs.body_poses, state[6], z)
-            R = tool_rotation_facing(n, up)
+            R = tool_rotation_facing(n, up, max_up_tilt(p[2]))
             tangent = np.cross(up, n) * direction
             return state, HandTarget(position=p, rotation=R, velocity=self._speed * tangent,
                                      normal=-n, normal_force=self._force,
                                      stiffness=FREE_STIFFNESS, stiffness_normal=NORMAL_STIFFNESS,
                                      damping=FREE_DAMPING)
-        # LIFT: back off along the normal until the sponge is free, then plan the next stroke.
-        pre = p + STANDOFF * n
-        if force < self._off and np.linalg.norm(p_tool - pre) < 0.015:
+        # LIFT: back off (horizontally, keeping the wrist up) until the sponge is free, then plan
+        # the next stroke; an arm that cannot quite reach the standoff point (stretched far
+        # round the vase) moves on after LIFT_TIME.
+        pre = p + STANDOFF * _horizontal(n)
+        if force < self._off and (np.linalg.norm(p_tool - pre) < 0.015
+                                  or t - state[2] > self.LIFT_TIME):
             state[1] += 1
             state[2] = t
-            state[0] = self.APPROACH if self._plan_stroke(state, obs.task_info) else self.DONE
+            state[0] = self.APPROACH if self._plan_stroke(state, obs) else self.DONE
         return state, HandTarget(position=_approach(p_tool, pre), rotation=R,
                                  stiffness=FREE_STIFFNESS, damping=FREE_DAMPING)
