@@ -60,3 +60,16 @@ def build_holding_station(scenario: Scenario, *, push_W: np.ndarray | None = Non
 @pytest.fixture(scope="session")
 def wipe_scenario() -> Scenario:
     return quiet_scenario()
+
+
+@pytest.fixture
+def one_torch_thread():
+    """One torch intra-op thread and a fixed seed: the test machine's cores are shared, and
+    spinning threads stall. Policy test modules use it for every test (pytestmark)."""
+    import torch  # only the policy tests pay for the import
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    yield
+    torch.set_num_threads(threads)

@@ -32,15 +32,7 @@ from acp_drake.policy.model.small_cnn import SmallCNN
 from acp_drake.policy.normalizer import Normalizer
 from tests.policy_data import random_obs, tiny_config
 
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    """One intra-op thread: the test machine's cores are shared, and spinning threads stall."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    torch.manual_seed(0)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def random_poses(rng, *shape):

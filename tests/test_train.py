@@ -16,15 +16,7 @@ from acp_drake.policy.features import model_inputs
 from acp_drake.train import main
 from tests.policy_data import TINY_CONFIG, make_store, random_obs, tiny_config
 
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    """One intra-op thread: the test machine's cores are shared, and spinning threads stall."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    torch.manual_seed(0)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def make_batch(config, n: int, seed: int = 0, distinct_images: bool = False):
