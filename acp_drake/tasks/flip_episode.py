@@ -215,7 +215,8 @@ def build_flip_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
     given a loaded `policy`, that policy through the evaluation controller."""
     cfg = scenario.flip
     if len(scenario.arms) != 1 or scenario.arms[0].tool != "finger":
-        raise UserError("the flip task (teacher or policy) needs one arm with the finger (diagrams/flip.yaml)")
+        raise UserError("the flip task (teacher or policy) needs one arm with the finger "
+                        "(diagrams/flip.yaml)")
     rng = np.random.default_rng(scenario.random_seed)
     scene = draw_flip_scene(scenario, rng)
     arm_config = scenario.arms[0]

@@ -109,7 +109,8 @@ def build_wipe_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
     evaluation controller (REFERENCE.md section 3)."""
     cfg = scenario.wipe
     if len(scenario.arms) != 2:
-        raise UserError("the wipe task (teacher or policy) needs two arms (diagrams/wipe_bimanual.yaml)")
+        raise UserError("the wipe task (teacher or policy) needs two arms "
+                        "(diagrams/wipe_bimanual.yaml)")
     rng = np.random.default_rng(scenario.random_seed)
     scene = draw_scene(cfg, rng)
     for i, arm in enumerate(scenario.arms):
