@@ -174,11 +174,7 @@ def load_trained_policy(path: Path, task: str):
     was trained for another task."""
     from acp_drake.policy.checkpoint import load_policy  # torch only when a policy runs
 
-    try:
-        policy = load_policy(path)
-    except Exception as e:  # a damaged or foreign file is the user's input, not our bug
-        raise UserError(f"cannot load policy checkpoint {path}: {type(e).__name__}: "
-                        f"{str(e).splitlines()[0] if str(e) else ''}") from None
+    policy = load_policy(path)  # an unreadable or foreign file is a UserError there
     if policy.config.task != task:
         raise UserError(f"{path} is a {policy.config.task} policy, not {task}")
     return policy

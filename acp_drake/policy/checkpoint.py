@@ -114,10 +114,24 @@ def policy_from_record(record: dict, weights: str = "model",
                        device: str | torch.device = "cpu") -> ACPPolicy:
     """A policy built from a checkpoint record; weights 'model' (for inference: EMA) or
     'raw_model' (as trained)."""
-    config = config_from_dict(record["config"])
+    try:
+        config = config_from_dict(record["config"])
+    except RuntimeError as exc:  # a field this code version does not know
+        raise UserError(f"the checkpoint's configuration does not match this code: "
+                        f"{str(exc).splitlines()[0]}") from None
     # The weights carry the CLIP tower's tensors: do not read the original CLIP file again.
     config.clip.weights = ""
     policy = ACPPolicy(config)
+    try:
+        _load_weights(policy, record, weights)
+    except RuntimeError as exc:  # tensors of another architecture
+        raise UserError(f"the checkpoint's weights do not match its configuration: "
+                        f"{str(exc).splitlines()[0]}") from None
+    return policy.to(device)
+
+
+def _load_weights(policy: ACPPolicy, record: dict, weights: str) -> None:
+    """Copies the record's `weights` ('model' or 'raw_model') into `policy`."""
     if weights == "model" and record.get("model") is None:
         # A resumable checkpoint: the EMA's shadow weights over the raw ones.
         policy.load_state_dict(record["raw_model"])
@@ -128,7 +142,6 @@ def policy_from_record(record: dict, weights: str = "model",
                     param.copy_(value)
     else:
         policy.load_state_dict(record[weights])
-    return policy.to(device)
 
 
 def load_policy(path: str | Path, device: str | torch.device = "cpu",
