@@ -238,6 +238,11 @@ class Scenario:
     # Seeds the diagram's random context (sensor noise) and the scenario's own randomisation.
     random_seed: int = 0
     simulation_duration: float = 10.0
+    # A teacher episode ends this long [s] after the teacher's script has finished (the item
+    # released and the finger withdrawn, or the last wipe lifted off), once the scene has had
+    # time to settle; the metrics are read then. Negative: always simulate the whole duration.
+    # Policy runs always simulate the whole duration.
+    teacher_settle_time: float = 1.0
     plant_config: MultibodyPlantConfig = dc.field(default_factory=lambda: MultibodyPlantConfig(
         time_step=0.001,
         contact_model="hydroelastic_with_fallback",

@@ -21,7 +21,7 @@ from pydrake.common import RandomGenerator
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.math import RigidTransform
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorStatus
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource
 from pydrake.visualization import ApplyVisualizationConfig
@@ -142,7 +142,8 @@ def _run(scenario: Scenario, workdir: Path, meshcat: Meshcat | None, realtime: b
     ApplySimulatorConfig(scenario.simulator_config, simulator)
     if episode is not None:
         def monitor(root):
-            episode.monitor(root)
+            if episode.monitor(root):
+                return EventStatus.ReachedTermination(diagram, "the teacher has finished")
             return EventStatus.Succeeded()
         simulator.set_monitor(monitor)
     if realtime:
@@ -158,8 +159,10 @@ def _run(scenario: Scenario, workdir: Path, meshcat: Meshcat | None, realtime: b
     with tqdm(total=steps, desc=f"simulating {scenario.task}", unit="×0.1 s",
               disable=None if progress else True, leave=False) as bar:
         for k in range(1, steps + 1):
-            simulator.AdvanceTo(duration * k / steps)
+            status = simulator.AdvanceTo(duration * k / steps)
             bar.update()
+            if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
+                break
     wall = time.perf_counter() - wall_start
     summary = summarize(scenario, station, diagram, context, wall)
     if episode is not None:
@@ -224,8 +227,9 @@ def make_parser() -> argparse.ArgumentParser:
                         help="YAML applied on top of the scenario file, e.g. "
                              "'{simulation_duration: 4}'")
     parser.add_argument("--policy", default=None,
-                        help="what drives the arms: scripted, teacher, or a trained policy "
-                             "checkpoint PATH (default: the scenario's)")
+                        help="what drives the arms: scripted (the station's press-and-slide "
+                             "demo), teacher, or a trained policy checkpoint PATH (default: "
+                             "teacher, or the --scenario_file's policy)")
     parser.add_argument("--scenario", default=None,
                         help="the task's scenario: wipe: train, small_mark, large_mark, "
                              "perturb_before_contact, perturb_after_contact; flip: train_items, "
@@ -245,15 +249,18 @@ def make_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> None:
     """Entry point: parse flags, run, report."""
     args = make_parser().parse_args(argv)
+    # Without a scenario file, the task's simulated teacher runs unless --policy says otherwise
+    # (until a trained policy is shipped); a scenario file brings its own `policy`.
+    policy = args.policy or (None if args.scenario_file else "teacher")
     scenario_file = args.scenario_file or default_scenario_file(
-        args.task, bimanual=args.policy not in (None, "scripted"))
+        args.task, bimanual=policy not in (None, "scripted"))
     scenario = load_scenario(filename=scenario_file, scenario_text=args.scenario_text)
     if args.scenario_file is None:
         scenario.task = args.task
     if args.seed is not None:
         scenario.random_seed = args.seed
-    if args.policy is not None:
-        scenario.policy = args.policy
+    if policy is not None:
+        scenario.policy = policy
     if args.scenario is not None:
         getattr(scenario, scenario.task).scenario = args.scenario
     if args.duration is not None:

@@ -4,16 +4,20 @@
 
 The teacher is the data source: it should succeed in at least 95 % of episodes everywhere.
 Prints one line per scenario (successes, failure kinds, peak force) and writes the per-episode
-summaries as JSON lines when --out is given.
+summaries as JSON lines to --out as they finish. Teacher episodes end `teacher_settle_time`
+after the teacher has finished; --duration is the most they may take.
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import contextlib
 import json
 import multiprocessing
 import time
+
+from tqdm import tqdm
 
 from acp_drake.config import DIAGRAMS_DIR, FLIP_SCENARIOS, WIPE_SCENARIOS, load_scenario
 from acp_drake.run import run
@@ -49,15 +53,19 @@ def main() -> None:
     jobs = [(args.task, name, args.seed_base + k, args.duration)
             for name in names for k in range(args.seeds)]
     start = time.perf_counter()
-    with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
-        results = pool.map(one_episode, jobs, chunksize=1)
+    results = []
+    with contextlib.ExitStack() as stack:
+        out = stack.enter_context(open(args.out, "w")) if args.out else None
+        pool = stack.enter_context(multiprocessing.get_context("spawn").Pool(args.workers))
+        for summary in tqdm(pool.imap(one_episode, jobs, chunksize=1), total=len(jobs),
+                            desc=f"{args.task} teacher episodes", unit="episode"):
+            results.append(summary)
+            if out is not None:  # one line per episode as it finishes
+                out.write(json.dumps(summary) + "\n")
+                out.flush()
     by_scenario = collections.defaultdict(list)
     for (_, name, _, _), summary in zip(jobs, results, strict=True):
         by_scenario[name].append(summary)
-    if args.out:
-        with open(args.out, "w") as f:
-            for summary in results:
-                f.write(json.dumps(summary) + "\n")
     print(f"{args.task} teacher, {args.seeds} seeds per scenario from {args.seed_base}, "
           f"{time.perf_counter() - start:.0f} s wall with {args.workers} workers")
     for name, summaries in by_scenario.items():

@@ -5,7 +5,7 @@
 # Every field is a field of acp_drake.config.Scenario; omitted fields keep their defaults.
 task: wipe
 random_seed: 0
-simulation_duration: 10.0
+simulation_duration: 14.0                # at most: a teacher episode ends 1 s after its last wipe
 plant_config:
   time_step: 0.001                     # 1 kHz plant: the wrist sensor samples every step
   contact_model: hydroelastic_with_fallback

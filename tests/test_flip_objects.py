@@ -102,6 +102,9 @@ def test_items_are_in_range_and_fit_the_fixture(item):
         assert thickness + 2 * FOOT_RADIUS < fixture.wall_height and width < fixture.base_size[1]
     # Light enough for the finger: lifting the far top edge takes well under 2 N.
     assert pivot_weight_torque(item) / -far_top_edge(item)[0] < 2.0
+    if item.kind == "prism":  # its long face would lie flat on the wall short of a success
+        length, _, height = item.dimensions
+        assert math.degrees(math.atan2(length, height)) > SUCCESS_ROTATION_DEG + 2.0
 
 
 def test_specs_reject_bad_values():
@@ -118,7 +121,10 @@ def test_specs_reject_bad_values():
         place_item_against_fixture(TRAIN_ITEMS[0], low)
     with pytest.raises(ValueError, match="gap"):
         place_item_against_fixture(TRAIN_ITEMS[0], FIXTURE, gap=-0.01)
-    assert LIGHT_FIXTURE.mass == pytest.approx(0.3) and FIXTURE.mass == pytest.approx(3.0)
+    with pytest.raises(ValueError, match="pass over"):  # jams against the wall at 72 degrees
+        place_item_against_fixture(ItemSpec("short", "prism", (0.06, 0.03, 0.02), 0.03, 0.6),
+                                   FIXTURE)
+    assert LIGHT_FIXTURE.mass == pytest.approx(0.5) and FIXTURE.mass == pytest.approx(3.0)
 
 
 # --- The models ------------------------------------------------------------------------------

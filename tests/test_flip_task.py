@@ -40,8 +40,9 @@ def test_the_draw_follows_the_scenario():
 
 
 def test_teacher_flips_a_training_item():
-    summary = run(scenario=_scenario("train_items", 0, duration=5.0), progress=False)
+    summary = run(scenario=_scenario("train_items", 0, duration=8.0), progress=False)
     assert summary.keys() >= SUMMARY_FIELDS
+    assert summary["sim_time_s"] < 7.0  # ends teacher_settle_time after the teacher is done
     assert summary["item"] == "marker"
     assert not summary["force_limit_tripped"]
     assert summary["rotation_deg"] > 70.0, summary

@@ -129,7 +129,8 @@ def simulate_episode(scenario: Scenario, workdir: Path) -> Episode:
     ApplySimulatorConfig(scenario.simulator_config, simulator)
 
     def monitor(root: Context) -> EventStatus:
-        episode.monitor(root)
+        if episode.monitor(root):  # the teacher has finished and the scene has settled
+            return EventStatus.ReachedTermination(diagram, "the teacher has finished")
         return EventStatus.Succeeded()
 
     simulator.set_monitor(monitor)

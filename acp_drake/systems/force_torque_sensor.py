@@ -8,7 +8,13 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce
-from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+from pydrake.systems.framework import (
+    BasicVector,
+    Context,
+    DiscreteValues,
+    LeafSystem,
+    ValueProducer,
+)
 
 from acp_drake.control.wrench import compensate, reading_from_reaction
 
@@ -72,10 +78,16 @@ class ForceTorqueSensor(LeafSystem):
         # Buffer state: write index (1) then the ring of compensated wrenches.
         self._buffer = self.DeclareDiscreteState(1 + 6 * self._buffer_size)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._sample)
+        # One reading per plant step, shared by the buffer sample and the three live ports
+        # (the controller reads wrench_world at the same instants): measure() costs ~0.1 ms.
         inputs = {self.all_input_ports_ticket()}
-        self.DeclareVectorOutputPort("wrench_raw", 6, self._calc(0), inputs)
-        self.DeclareVectorOutputPort("wrench", 6, self._calc(1), inputs)
-        self.DeclareVectorOutputPort("wrench_world", 6, self._calc(2), inputs)
+        self._reading = self.DeclareCacheEntry(
+            "reading", ValueProducer(allocate=AbstractValue.Make(np.zeros(18)).Clone,
+                                     calc=self._calc_reading), inputs)
+        reading = {self._reading.ticket()}
+        self.DeclareVectorOutputPort("wrench_raw", 6, self._calc(0), reading)
+        self.DeclareVectorOutputPort("wrench", 6, self._calc(1), reading)
+        self.DeclareVectorOutputPort("wrench_world", 6, self._calc(2), reading)
         self.DeclareVectorOutputPort("wrench_buffer", 6 * self._buffer_size, self._calc_buffer,
                                      {self.discrete_state_ticket(self._buffer)})
 
@@ -106,12 +118,16 @@ class ForceTorqueSensor(LeafSystem):
     def _sample(self, context: Context, discrete_state: DiscreteValues) -> None:
         buffer = discrete_state.get_mutable_value(self._buffer)
         index = int(buffer[0])
-        buffer[1 + 6 * index:7 + 6 * index] = self.measure(context)[1]
+        buffer[1 + 6 * index:7 + 6 * index] = self._reading.Eval(context)[6:12]
         buffer[0] = (index + 1) % self._buffer_size
+
+    def _calc_reading(self, context: Context, value: AbstractValue) -> None:
+        """The cached reading: measure()'s three wrenches, concatenated (18)."""
+        value.set_value(np.concatenate(self.measure(context)))
 
     def _calc(self, which: int):
         def calc(context: Context, output: BasicVector) -> None:
-            output.SetFromVector(self.measure(context)[which])
+            output.SetFromVector(self._reading.Eval(context)[6 * which:6 * which + 6])
         return calc
 
     def _calc_buffer(self, context: Context, output: BasicVector) -> None:

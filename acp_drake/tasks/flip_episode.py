@@ -93,8 +93,9 @@ class FlipEpisode:
     """Handles of a built flipping episode, and the simulator's monitor of it.
 
     Monitor state (updated by `monitor` at MONITOR_PERIOD): `rotation_deg` (the item's turn
-    from its initial orientation, flip_objects.item_rotation_deg), `max_rotation_deg`, and
-    `last_progress_time` (when the best rotation last rose by PROGRESS_DEG).
+    from its initial orientation, flip_objects.item_rotation_deg), `max_rotation_deg`,
+    `last_progress_time` (when the best rotation last rose by PROGRESS_DEG) and `done_time`
+    (when the teacher's plan reached DONE, or None).
     """
 
     scenario: Scenario
@@ -107,16 +108,28 @@ class FlipEpisode:
     rotation_deg: float = 0.0
     max_rotation_deg: float = 0.0
     last_progress_time: float = 0.0
+    done_time: float | None = None
     _progress_mark: float = 0.0
     _next_check: float = 0.0
 
-    def monitor(self, root: Context) -> None:
-        """Called by the simulator after every step; reads the item's pose at 50 Hz."""
+    def monitor(self, root: Context) -> bool:
+        """Called by the simulator after every step; reads the item's pose at 50 Hz. True once
+        the teacher has finished and `teacher_settle_time` has passed: the episode may end."""
         t = root.get_time()
         if t < self._next_check:
-            return
+            return False
         self._next_check = t + MONITOR_PERIOD
         self._update(root)
+        if self.hand is None:
+            return False
+        if self.done_time is None:
+            phase = self.hand.GetOutputPort("plan_state").Eval(
+                self.hand.GetMyContextFromRoot(root))[FlipPlan.PHASE]
+            if int(phase) == FlipPlan.DONE:
+                self.done_time = t
+            return False
+        settle = self.scenario.teacher_settle_time
+        return settle >= 0.0 and t >= self.done_time + settle
 
     def _update(self, root: Context) -> None:
         plant = self.station.plant
@@ -259,7 +272,7 @@ def _add_teacher(builder, scene: FlipScene, station: Station, arm, cfg, tool_bod
     p_BT = plant.GetFrameByName("tcp", tool_model).GetFixedPoseInBodyFrame().translation()
     plan = FlipPlan(scene.item, scene.style, item_body_index=int(item_body.index()),
                     fixture_body_index=int(fixture_body.index()),
-                    R_WI0=scene.X_WI.rotation().matrix(),
+                    R_WI0=scene.X_WI.rotation().matrix(), p_WI0=scene.X_WI.translation(),
                     slide_first=cfg.scenario == "push_and_flip", release_deg=cfg.release_deg,
                     on_force=cfg.contact_on_force, tool_rotation=R_tool)
     hand = builder.AddNamedSystem(f"{arm.config.name}_teacher_hand", TeacherHand(

@@ -45,6 +45,7 @@ __all__ = [
     "ITEM_KINDS",
     "ITEM_LINK",
     "LIGHT_FIXTURE",
+    "PRISM_WALL_CLEARANCE",
     "SUCCESS_ROTATION_DEG",
     "TRAIN_ITEMS",
     "UNSEEN_ITEMS",
@@ -66,6 +67,7 @@ ITEM_KINDS = ("box", "prism", "cylinder")
 ITEM_LINK = "item"  # every item model's one link (the model is named after the item)
 FIXTURE_LINK = "fixture"
 SUCCESS_ROTATION_DEG = 70.0
+PRISM_WALL_CLEARANCE = 0.005  # [m] a prism's far top edge passes this far over the wall's top
 FOOT_RADIUS = 0.001  # [m] item feet: spheres on the shape's corners (box, prism) or end rims
 FIXTURE_FOOT_RADIUS = 0.0005  # [m] under the fixture base; below FOOT_RADIUS, so that an item
 #                               foot meets the wall's face, not the gap under it
@@ -153,7 +155,7 @@ class FixtureSpec:
 
 
 FIXTURE = FixtureSpec()
-LIGHT_FIXTURE = dataclasses.replace(FIXTURE, name="fixture_light", mass=0.3)  # slides away
+LIGHT_FIXTURE = dataclasses.replace(FIXTURE, name="fixture_light", mass=0.5)  # slides away
 
 
 def _item(name: str, kind: str, dimensions: tuple[float, ...], mass: float, mu: float,
@@ -170,12 +172,12 @@ TRAIN_ITEMS: tuple[ItemSpec, ...] = (
     _item("foam_block", "box", (0.12, 0.07, 0.035), 0.05, 0.8, (0.3, 0.75, 0.4)),
     _item("rubber_block", "box", (0.07, 0.05, 0.02), 0.10, 0.9, (0.8, 0.2, 0.2)),
     _item("notebook", "box", (0.12, 0.08, 0.025), 0.25, 0.45, (0.9, 0.7, 0.2)),
-    _item("ceramic_tile", "box", (0.10, 0.10, 0.015), 0.22, 0.6, (0.85, 0.85, 0.8)),
+    _item("ceramic_tile", "box", (0.10, 0.10, 0.02), 0.22, 0.6, (0.85, 0.85, 0.8)),
     _item("cassette", "box", (0.10, 0.065, 0.016), 0.05, 0.4, (0.4, 0.4, 0.45)),
     _item("door_wedge", "prism", (0.10, 0.04, 0.03), 0.06, 0.7, (0.55, 0.35, 0.2)),
-    _item("cheese_wedge", "prism", (0.08, 0.06, 0.04), 0.15, 0.5, (0.95, 0.8, 0.3)),
+    _item("cheese_wedge", "prism", (0.10, 0.06, 0.03), 0.15, 0.5, (0.95, 0.8, 0.3)),
     _item("ramp_block", "prism", (0.12, 0.05, 0.035), 0.20, 0.6, (0.5, 0.5, 0.8)),
-    _item("shim", "prism", (0.06, 0.03, 0.02), 0.03, 0.65, (0.8, 0.65, 0.45)),
+    _item("shim", "prism", (0.08, 0.03, 0.02), 0.04, 0.65, (0.8, 0.65, 0.45)),
     _item("marker", "cylinder", (0.009, 0.11), 0.03, 0.4, (0.1, 0.5, 0.9)),
     _item("glue_stick", "cylinder", (0.012, 0.09), 0.04, 0.5, (0.9, 0.5, 0.1)),
     _item("dowel", "cylinder", (0.01, 0.12), 0.06, 0.6, (0.8, 0.6, 0.35)),
@@ -185,8 +187,8 @@ UNSEEN_ITEMS: tuple[ItemSpec, ...] = (
     _item("chocolate_bar", "box", (0.11, 0.045, 0.017), 0.10, 0.35, (0.4, 0.25, 0.15)),
     _item("hard_drive", "box", (0.10, 0.07, 0.02), 0.25, 0.45, (0.6, 0.6, 0.65)),
     _item("cork_block", "box", (0.05, 0.05, 0.035), 0.03, 0.85, (0.7, 0.55, 0.4)),
-    _item("wedge_large", "prism", (0.11, 0.07, 0.04), 0.18, 0.55, (0.3, 0.6, 0.6)),
-    _item("wedge_thin", "prism", (0.07, 0.035, 0.018), 0.05, 0.75, (0.9, 0.4, 0.6)),
+    _item("wedge_large", "prism", (0.12, 0.07, 0.035), 0.18, 0.55, (0.3, 0.6, 0.6)),
+    _item("wedge_thin", "prism", (0.085, 0.035, 0.018), 0.05, 0.75, (0.9, 0.4, 0.6)),
     _item("flashlight", "cylinder", (0.016, 0.12), 0.22, 0.5, (0.2, 0.2, 0.25)),
     _item("chalk", "cylinder", (0.0075, 0.08), 0.03, 0.3, (0.95, 0.95, 0.95)),
 )
@@ -299,6 +301,12 @@ def place_item_against_fixture(
     _check(item.size[1] <= fixture.base_size[1], f"{item.name} is wider than {fixture.name}")
     _check(2.0 * FOOT_RADIUS + item.size[2] < fixture.wall_height,  # top feet included
            f"{item.name} is thicker than {fixture.name}'s wall is high")
+    if item.kind == "prism":  # turning about its thin edge, its far top edge sweeps the wall
+        length, _, height = item.dimensions
+        _check(math.hypot(length, height) > fixture.wall_height + PRISM_WALL_CLEARANCE,
+               f"{item.name}: a prism's far top edge must pass over {fixture.name}'s wall "
+               f"(hypot(length, height) > wall height + {PRISM_WALL_CLEARANCE} m), or it jams "
+               "against the wall before it stands")
     x, y, yaw = (float(v) for v in fixture_pose_xy_yaw)
     _check(math.isfinite(gap) and gap >= 0.0, f"gap must be finite and >= 0, got {gap}")
     X_WF = RigidTransform(RotationMatrix.MakeZRotation(yaw), [x, y, 0.0])

@@ -19,7 +19,6 @@ while) backs off and starts again from the approach, as a person would.
 from __future__ import annotations
 
 import dataclasses as dc
-import math
 
 import numpy as np
 
@@ -34,9 +33,11 @@ from acp_drake.tasks.flip_objects import (
 
 FINGER_RADIUS = 0.012  # the finger's tip sphere [m] (models/tools/finger.sdf)
 FINGER_MU = 0.8  # its dynamic friction
-FINGER_MODULUS = 1.0e5  # its hydroelastic modulus [Pa]
 # A push above this times the item's thickness [N/m] sinks the soft tip over a thin item's edge.
 THIN_FORCE_PER_M = 300.0
+# The push is at least this many times what friction needs to lift the item; on a light fixture,
+# which a firm push slides away, the person pushes just above what it takes.
+LIFT_MARGIN, LIGHT_FIXTURE_MARGIN = 3.0, 1.6
 STANDOFF = 0.02  # pre-contact gap between the finger's surface and the far face [m]
 APPROACH_SPEED = 0.05  # [m/s] (a faster arm shakes the wrist sensor)
 REACH_LEAD = 0.006  # the hand leads the tool by this much in free motion [m]
@@ -52,12 +53,16 @@ TOUCH_SPEED = 0.02  # [m/s]
 TOUCH_FELT, TOUCH_FORCE = 0.25, 1.5  # once the face is felt [N], the hand leans in [N]
 TOUCH_LEAD, TOUCH_STIFFNESS = 0.002, 100.0  # the hand leads the finger into the face [m]
 RAMP_TIME = 0.5  # the pivot's push ramps up over this time [s]
+EASE_OFF_TIME = 0.3  # release: the push eases off over this time before the finger lifts [s]
 WALL_CONTACT_GAP = 0.0015  # slide phase: the item touches the wall below this gap [m]
 LOST_FORCE = 0.3  # pivot: below this sensor force the finger has lost the item [N]
 LOST_TIME = 0.4  # ... for this long [s]
 NO_PROGRESS_TIME = 1.5  # pivot: no rotation progress for this long: start again [s]
 MAX_RETRIES = 3
-EDGE_MARGIN = 0.002  # the finger's centre stays this far below the far top edge [m]
+# Each retry pushes this fraction of the first push harder: after MAX_RETRIES, 1.9x a first
+# push that THIN_FORCE_PER_M keeps within 12 N (the thickest items, 40 mm), i.e. below 23 N.
+RETRY_PUSH_GAIN = 0.3
+EDGE_CLEARANCE = 0.0015  # the finger's centre stays this far below the far top edge [m]
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -93,13 +98,6 @@ class FlipGeometry:
         return cls(contact=contact, pivot=pivot, top=float(top))
 
 
-def patch_radius(force: float) -> float:
-    """Radius of the finger tip's contact patch on a flat face at `force` [m]: the
-    hydroelastic sphere's force is about pi E d^2 at depth d, its patch sqrt(2 r d)."""
-    depth = math.sqrt(max(force, 0.0) / (math.pi * FINGER_MODULUS))
-    return math.sqrt(2.0 * FINGER_RADIUS * depth)
-
-
 @dc.dataclass(frozen=True)
 class FlipStyle:
     """One episode's teacher (a person's variation), drawn from the scenario's rng."""
@@ -122,23 +120,28 @@ class FlipPlan:
     PHASE, T0, RETRIES, BEST, T_BEST, T_FELT, POINT = 0, 1, 2, 3, 4, 5, slice(6, 9)
 
     def __init__(self, item: ItemSpec, style: FlipStyle, *, item_body_index: int,
-                 fixture_body_index: int, R_WI0: np.ndarray, slide_first: bool,
-                 release_deg: float, on_force: float, tool_rotation: np.ndarray) -> None:
+                 fixture_body_index: int, R_WI0: np.ndarray, p_WI0: np.ndarray,
+                 slide_first: bool, release_deg: float, on_force: float,
+                 tool_rotation: np.ndarray) -> None:
         self._item = item
         self._style = style
         self._geometry = FlipGeometry.of(item, style.offset)
         self._item_index = int(item_body_index)
         self._fixture_index = int(fixture_body_index)
         self._R0 = np.asarray(R_WI0, dtype=float)
+        self._p0 = np.asarray(p_WI0, dtype=float)
         self._slide_first = slide_first
         self._release_deg = release_deg
         self._on = on_force
         self._R_tool = np.asarray(tool_rotation, dtype=float)
-        # The drag up the face: firm enough to lift the item, within what friction holds.
-        mu = 2.0 * item.mu * FINGER_MU / (item.mu + FINGER_MU)
-        drag = min(0.8 * mu * style.pivot_force, max(4.0 * lift_force(item), 2.0))
-        self._lead = drag / PIVOT_STIFFNESS
-        self._edge_margin = max(EDGE_MARGIN, 0.6 * patch_radius(style.pivot_force))
+        self._mu = 2.0 * item.mu * FINGER_MU / (item.mu + FINGER_MU)
+
+    def _push_and_lead(self, retries: float) -> tuple[float, float]:
+        """The push into the face [N] (a person pushes harder after each failed try) and the
+        hand's lead up the face [m] for a drag that lifts the item within what friction holds."""
+        push = self._style.pivot_force * (1.0 + RETRY_PUSH_GAIN * retries)
+        drag = min(0.8 * self._mu * push, max(4.0 * lift_force(self._item), 2.0))
+        return push, drag / PIVOT_STIFFNESS
 
     def initial_state(self) -> np.ndarray:
         state = np.zeros(self.state_size)
@@ -223,15 +226,24 @@ class FlipPlan:
             n = _unit(p_pivot - p_face)
             ramp = min(1.0, (t - state[self.T0]) / RAMP_TIME)
             tangent = _unit(np.cross(R[:, 1], p_face - p_pivot))
-            # The hand leads the finger up the face by a fixed step (a steady drag), never
-            # past EDGE_MARGIN below the top edge: a finger over the edge pushes the item down.
+            # The hand leads the finger up the face by a fixed step (a steady drag) that grows
+            # with the push, so that the finger does not slide up the face before the push
+            # gives it friction; never past EDGE_CLEARANCE below the top edge, where a finger
+            # going over the edge would push the item down.
             s_tool = (p_tool - on_face) @ tangent
-            s_max = max(geometry.top - self._edge_margin - geometry.contact[2], 0.0)
-            across = on_face + min(s_tool + self._lead, s_max) * tangent
+            push, lead = self._push_and_lead(state[self.RETRIES])
+            s_max = max(geometry.top - EDGE_CLEARANCE - geometry.contact[2], lead)
+            across = on_face + min(s_tool + ramp * lead, s_max) * tangent
+            if self._item.kind == "cylinder":
+                # A lying cylinder turns on one rim point and tips sideways easily; a finger
+                # that followed the tip would push it further over, so it keeps to the plane
+                # the item started in.
+                y0 = self._R0[:, 1]
+                across = across - ((across - self._p0) @ y0) * y0
             return state, HandTarget(position=across,
                                      rotation=self._R_tool,
-                                     velocity=style.pivot_speed * tangent, normal=n,
-                                     normal_force=style.pivot_force * ramp,
+                                     velocity=ramp * style.pivot_speed * tangent, normal=n,
+                                     normal_force=push * ramp,
                                      stiffness=PIVOT_STIFFNESS,
                                      stiffness_normal=ALONG_STIFFNESS, damping=PIVOT_DAMPING)
 
@@ -240,6 +252,18 @@ class FlipPlan:
             if np.linalg.norm(p_tool - goal) < 0.01 or t - state[self.T0] > 2.0:
                 self._goto(state, self.APPROACH, t)
             return state, self._free(_approach(p_tool, goal))
+
+        if phase == self.RELEASE and t - state[self.T0] < EASE_OFF_TIME:
+            # Ease the push off, as a person does: a sudden release lets the pressed contacts
+            # spring the item back off the wall. The hand follows the finger meanwhile (no
+            # spring), so that an item still turning does not pinch the finger.
+            ease = 1.0 - (t - state[self.T0]) / EASE_OFF_TIME
+            return state, HandTarget(position=p_tool, rotation=self._R_tool,
+                                     normal=_unit(p_pivot - p_face),
+                                     normal_force=ease * self._push_and_lead(
+                                         state[self.RETRIES])[0],
+                                     stiffness=PIVOT_STIFFNESS, stiffness_normal=ALONG_STIFFNESS,
+                                     damping=PIVOT_DAMPING)
 
         if phase == self.RELEASE:  # lift the finger off the standing item
             goal = state[self.POINT] + np.array([0.0, 0.0, 0.05])
@@ -272,10 +296,10 @@ def draw_style(rng: np.random.Generator, item: ItemSpec, config, *,
     a light fixture (which a firm push slides away) the person pushes at the low end."""
     lo, hi = config.pivot_force
     mu = 2.0 * item.mu * FINGER_MU / (item.mu + FINGER_MU)
-    lo = max(lo, 3.0 * lift_force(item) / mu)
+    lo = max(lo, (LIGHT_FIXTURE_MARGIN if light_fixture else LIFT_MARGIN) * lift_force(item) / mu)
     hi = max(lo, min(hi, THIN_FORCE_PER_M * item.thickness))
     if light_fixture:
-        hi = min(hi, lo + 1.0)
+        hi = min(hi, lo + 0.5)
     return FlipStyle(
         pivot_force=float(rng.uniform(lo, hi)),
         pivot_speed=float(rng.uniform(*config.pivot_speed)),

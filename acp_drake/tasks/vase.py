@@ -149,10 +149,13 @@ def _ring_grid(shape: VaseShape, n_theta: int, n_z: int) -> tuple[NDArray, NDArr
     return shape.point(tt, zz), shape.normal(tt, zz)
 
 
-def vase_obj_text(shape: VaseShape, n_theta: int = 96, n_z: int = 40,
+def vase_obj_text(shape: VaseShape, n_theta: int = 48, n_z: int = 24,
                   normals: bool = True) -> str:
     """The solid vase as a closed, outward-facing triangle mesh in Wavefront OBJ: side wall
     (n_theta x n_z quads), flat bottom and top discs (fans around a centre vertex)."""
+    # 48 x 24 keeps every random vase's facets within 0.5 mm of the true surface (chord
+    # 0.19 mm, profile 0.3 mm). Each rigid triangle under a sponge becomes a contact polygon,
+    # i.e. a contact-solver constraint: 96 x 40 had 2.4x the polygons for 0.16 mm.
     # Drake's rigid hydroelastic Mesh needs a closed surface; vertex normals only shade it
     # (each rim vertex is shared by wall and disc, with a separate normal index per face).
     _require(n_theta >= 3 and n_z >= 1, f"need n_theta >= 3, n_z >= 1, got {n_theta}, {n_z}")

@@ -34,6 +34,9 @@ MARK_SIZE_OF_SCENARIO = {"train": "random", "small_mark": "small", "large_mark":
 VASE_MODEL = "vase"
 # The vase's foot: a thin compliant disc under the base [m], [Pa].
 FOOT_THICKNESS, FOOT_PROTRUSION, FOOT_MODULUS = 0.004, 0.0005, 5e6
+# The foot's tetrahedra [m]: at 0.01 its patch on the table was ~265 contact polygons, each a
+# contact-solver constraint; 0.03 gives ~90 with the same outcome (0.05 changed outcomes).
+FOOT_RESOLUTION = 0.03
 
 
 @dc.dataclass
@@ -128,7 +131,7 @@ def vase_sdf_text(shape: VaseShape, obj_name: str, config: WipeTaskConfig) -> st
         <drake:proximity_properties>
           <drake:compliant_hydroelastic/>
           <drake:hydroelastic_modulus>{FOOT_MODULUS:.3g}</drake:hydroelastic_modulus>
-          <drake:mesh_resolution_hint>0.01</drake:mesh_resolution_hint>
+          <drake:mesh_resolution_hint>{FOOT_RESOLUTION}</drake:mesh_resolution_hint>
           <drake:hunt_crossley_dissipation>5.0</drake:hunt_crossley_dissipation>
           <drake:mu_dynamic>{mu}</drake:mu_dynamic>
           <drake:mu_static>{mu}</drake:mu_static>

@@ -49,17 +49,35 @@ class WipeEpisode:
     cleaner: MarkCleaner
     push: ObjectPush | None
     cameras: list
+    wiper_hand: TeacherHand | None = None  # None when a policy drives the arms
     removed: set = dc.field(default_factory=set)
+    done_time: float | None = None  # when the wiping teacher's plan reached DONE
 
-    def monitor(self, root: Context) -> None:
-        """Called by the simulator after every step."""
+    def monitor(self, root: Context) -> bool:
+        """Called by the simulator after every step. True once the wiping teacher has finished
+        (its last stroke lifted off) and `teacher_settle_time` has passed: the episode may end."""
         self.show_wiped_cells(root)
+        if self.wiper_hand is None:
+            return False
+        t = root.get_time()
+        if self.done_time is None:
+            phase = self.wiper_hand.GetOutputPort("plan_state").Eval(
+                self.wiper_hand.GetMyContextFromRoot(root))[0]
+            if int(phase) == WipePlan.DONE:
+                self.done_time = t
+            return False
+        settle = self.scenario.teacher_settle_time
+        return settle >= 0.0 and t >= self.done_time + settle
 
     def show_wiped_cells(self, root: Context) -> None:
         """Removes the wiped cells' visual patches from the scene (the cameras and Meshcat see
         them vanish). Called from the simulator's monitor: only it may change SceneGraph's
         context from outside."""
         dirty = self.cleaner.dirty_grid(self.cleaner.GetMyContextFromRoot(root))
+        # This runs every plant step, the cleaner only every cleaning period, and cleaning only
+        # clears cells: while the dirty count matches the shown patches, nothing has changed.
+        if np.count_nonzero(dirty) == len(self.scene.mark_geometry) - len(self.removed):
+            return
         scene_graph = self.station.scene_graph
         sg_context = scene_graph.GetMyMutableContextFromRoot(root)
         source = self.station.plant.get_source_id()
@@ -150,8 +168,9 @@ def build_wipe_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
     builder.Connect(wiper_sensor.GetOutputPort("wrench_world"),
                     cleaner.GetInputPort("wrench_world"))
 
+    wiper_hand = None
     if policy is None:
-        _add_teacher(builder, scene, station, surface, cleaner, tools, cfg)
+        wiper_hand = _add_teacher(builder, scene, station, surface, cleaner, tools, cfg)
     push = _add_perturbation(builder, scenario, station, scene, int(vase_body.index()),
                              tools[WIPER], rng)
     camera = cfg.camera if policy is None else policy_camera_config(cfg.camera, policy)
@@ -159,12 +178,13 @@ def build_wipe_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
     if policy is not None:
         attach_policy(builder, station, cameras, policy)
     return WipeEpisode(scenario=scenario, scene=scene, station=station, cleaner=cleaner,
-                       push=push, cameras=cameras)
+                       push=push, cameras=cameras, wiper_hand=wiper_hand)
 
 
 def _add_teacher(builder, scene: WipeScene, station: Station, surface: VaseSurface,
-                 cleaner: MarkCleaner, tools: list, cfg) -> None:
-    """Each arm's teacher hand (wiping or holding plan) on its handle; no stiffness."""
+                 cleaner: MarkCleaner, tools: list, cfg) -> TeacherHand:
+    """Each arm's teacher hand (wiping or holding plan) on its handle; no stiffness. Returns
+    the wiping arm's hand."""
     plant = station.plant
     yaw = scene.X_WV.rotation().ToRollPitchYaw().yaw_angle()
     plans = [
@@ -175,6 +195,7 @@ def _add_teacher(builder, scene: WipeScene, station: Station, surface: VaseSurfa
         HoldPlan(surface, theta=math.pi / 2 - yaw, z=0.45 * scene.shape.height,
                  force=cfg.hold_force, on_force=cfg.contact_on_force),
     ]
+    hands = []
     for i, arm in enumerate(station.arms):
         body, p_BT = tools[i]
         hand = builder.AddNamedSystem(f"{arm.config.name}_teacher_hand", TeacherHand(
@@ -194,7 +215,8 @@ def _add_teacher(builder, scene: WipeScene, station: Station, surface: VaseSurfa
                         arm.admittance.GetInputPort("target_pose"))
         builder.Connect(builder.AddSystem(ConstantVectorSource(np.zeros(9))).get_output_port(),
                         arm.admittance.GetInputPort("stiffness"))
-
+        hands.append(hand)
+    return hands[WIPER]
 
 
 def _start_poses(scene: WipeScene) -> list[RigidTransform]:

@@ -17,6 +17,7 @@ from acp_drake.tasks.vase import MarkGrid, VaseShape, is_clean_enough, mark_boun
 
 STANDOFF = 0.06  # pre-contact distance from the surface [m]
 APPROACH_LEAD = 0.005  # [m]
+TOUCH_LEAD, TOUCH_SLOW_ZONE = 0.002, 0.02  # the lead within this distance of the surface [m]
 # The hand acts through the admittance input one tick late: its damping D must stay well
 # below M / (2 ms) (0.1 kg virtual mass: 50 N s/m) or the delayed feedback rings.
 FREE_STIFFNESS, FREE_DAMPING = 400.0, 8.0
@@ -90,10 +91,10 @@ def _horizontal(v: np.ndarray) -> np.ndarray:
     return h / max(float(np.linalg.norm(h)), 1e-9)
 
 
-def _approach(p_tool: np.ndarray, goal: np.ndarray) -> np.ndarray:
-    """A point at most APPROACH_LEAD ahead of the tool on the way to `goal`: with the arm's
-    damping in teaching mode, a calm reach (about 0.1-0.2 m/s) and gentle first contacts."""
-    return reach(p_tool, goal, APPROACH_LEAD)[0]
+def _approach(p_tool: np.ndarray, goal: np.ndarray, lead: float = APPROACH_LEAD) -> np.ndarray:
+    """A point at most `lead` ahead of the tool on the way to `goal`: with the arm's damping
+    in teaching mode, a calm reach (about 0.1-0.2 m/s at APPROACH_LEAD)."""
+    return reach(p_tool, goal, lead)[0]
 
 
 class HoldPlan:
@@ -233,8 +234,13 @@ class WipePlan:
         if phase == self.TOUCH:
             if force > self._on or t - state[2] > 3.0:
                 state[0], state[2] = self.STROKE, t
+            # The last TOUCH_SLOW_ZONE to the surface at a smaller lead: a slower first contact
+            # (its impact on the soft sponge came near the 30 N limit on some vase meshes).
             goal = p - 0.005 * n
-            return state, HandTarget(position=_approach(p_tool, goal), rotation=R,
+            near = (p_tool - p) @ n < TOUCH_SLOW_ZONE
+            return state, HandTarget(position=_approach(p_tool, goal,
+                                                        TOUCH_LEAD if near else APPROACH_LEAD),
+                                     rotation=R,
                                      normal=-n, normal_force=1.0, stiffness=FREE_STIFFNESS,
                                      stiffness_normal=NORMAL_STIFFNESS * 4, damping=FREE_DAMPING)
         if phase == self.STROKE:
