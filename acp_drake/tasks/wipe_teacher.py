@@ -102,10 +102,12 @@ class HoldPlan:
     firmly (a stiff hand at a spot just inside the surface where the vase first stood, plus a
     light push), so that the vase is clamped between the two sponges."""
 
-    state_size = 4  # phase (0 approach, 1 press), the hold point in world (3)
+    # phase (0 approach, 1 press), the hold point in world (3), when contact was last felt
+    state_size = 5
     APPROACH, PRESS = 0, 1
     HOLD_STIFFNESS = 600.0  # [N/m], along the normal too
     HOLD_DEPTH = 0.003  # the hold point lies this far inside the surface [m]
+    REGRIP_TIME = 0.3  # no contact for this long [s]: hold again where the vase is now
 
     def __init__(self, surface: VaseSurface, theta: float, z: float, force: float,
                  on_force: float) -> None:
@@ -124,10 +126,17 @@ class HoldPlan:
             if np.linalg.norm(p_tool - pre) < 0.01:
                 state[0] = self.PRESS
                 state[1:4] = p - self.HOLD_DEPTH * n
+                state[4] = obs.time
             return state, HandTarget(position=_approach(p_tool, pre), rotation=R,
                                      stiffness=FREE_STIFFNESS, damping=FREE_DAMPING)
         # The hold point itself, not a capped reach towards it: the hand resists the vase
-        # being dragged away by the wiping arm with a force that grows with the drift.
+        # being dragged away by the wiping arm with a force that grows with the drift. A vase
+        # knocked out of the hand (no contact for REGRIP_TIME) is held again where it stands.
+        if float(np.linalg.norm(obs.contact_force_W)) > self._on:
+            state[4] = obs.time
+        elif obs.time - state[4] > self.REGRIP_TIME:
+            state[1:4] = p - self.HOLD_DEPTH * n
+            state[4] = obs.time
         hold = state[1:4]
         return state, HandTarget(position=hold.copy(), rotation=R, normal=-n,
                                  normal_force=self._force, stiffness=self.HOLD_STIFFNESS,
