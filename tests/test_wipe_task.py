@@ -20,6 +20,7 @@ from acp_drake.tasks.vase import VaseShape, make_grid
 from acp_drake.tasks.wipe_teacher import (
     CLEAN_HALF_BAND,
     MAX_FACING_ANGLE,
+    HoldPlan,
     VaseSurface,
     WipePlan,
     max_up_tilt,
@@ -134,6 +135,27 @@ def test_next_stroke_covers_a_rim_the_last_one_left():
     assert plan._plan_stroke(state, obs)
     rims = [grid.z[:3], grid.z[-3:]]
     assert any(np.all(np.abs(rim - state[5]) <= CLEAN_HALF_BAND) for rim in rims)
+
+
+def test_holder_grips_again_where_a_knocked_vase_stands():
+    shape = VaseShape(height=0.22, radii=(0.07, 0.07, 0.07))
+    plan = HoldPlan(VaseSurface(shape, 0), theta=math.pi / 2, z=0.1, force=6.0, on_force=0.8)
+    state = plan.initial_state()
+    state[0], state[4] = HoldPlan.PRESS, 0.0
+    state[1:4] = [0.0, 0.067, 0.1]  # just inside the surface, facing +y
+
+    def obs(t: float, vase_x: float, force: float) -> SimpleNamespace:
+        tool = RigidTransform([0.0, 0.075, 0.1])
+        return SimpleNamespace(time=t, X_WT=tool, contact_force_W=np.array([0.0, -force, 0.0]),
+                               body_poses=[RigidTransform([vase_x, 0.0, 0.0])])
+
+    state, _ = plan.step(state, obs(0.2, 0.0, 5.0))  # in contact: the hold point stays
+    np.testing.assert_allclose(state[1:4], [0.0, 0.067, 0.1])
+    state, _ = plan.step(state, obs(0.4, 0.05, 0.0))  # knocked away, 0.2 s without contact
+    np.testing.assert_allclose(state[1:4], [0.0, 0.067, 0.1])
+    state, target = plan.step(state, obs(0.55, 0.05, 0.0))  # 0.35 s: hold where it stands
+    np.testing.assert_allclose(state[1:4], [0.05, 0.067, 0.1], atol=1e-9)
+    np.testing.assert_allclose(target.position, state[1:4])
 
 
 def test_stroke_stays_within_the_arms_comfortable_side_of_the_vase():

@@ -12,8 +12,9 @@ Phases: approach (to a point just behind the far face near its top edge; the fin
 centre is the TCP), touch (move into the face until the sensor reads `on_force`), slide
 (push_and_flip only: push the item horizontally until it touches the wall), pivot (lift along
 the arc while pushing towards the pivot), release (once the item has turned by `release_deg`:
-lift the finger off) and retreat. A pivot that loses the item (no contact, or no progress for a
-while) backs off and starts again from the approach, as a person would.
+ease the push off, then lift the finger off), retreat and done. A pivot that loses the item (no
+contact, or no progress for a while) backs off and starts again from the approach, pushing
+harder, as a person would.
 """
 
 from __future__ import annotations
