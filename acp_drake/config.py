@@ -186,7 +186,25 @@ class WipeTaskConfig:
     hold_force: float = 6.0
     stroke_speed: list[float] = dc.field(default_factory=lambda: [0.03, 0.06])
     max_strokes: int = 5
+    # Your own vase: a surface of revolution of this height [m] through these radii [m] at
+    # evenly spaced heights, bottom to top (at least 3), instead of a random one. Empty: random.
+    vase_height: float = 0.22
+    vase_radii: list[float] = dc.field(default_factory=list)
     camera: WristCameraConfig = dc.field(default_factory=WristCameraConfig)
+
+
+@dc.dataclass
+class FlipItemConfig:
+    """A user's flip item (acp_drake.tasks.flip_objects.ItemSpec): kind box (dimensions
+    length, width, thickness), prism (length, width, height) or cylinder (radius, length) [m],
+    mass [kg] and friction coefficient."""
+
+    name: str = "my_item"
+    kind: str = "box"
+    dimensions: list[float] = dc.field(default_factory=lambda: [0.08, 0.05, 0.025])
+    mass: float = 0.1
+    mu: float = 0.5
+    rgba: list[float] = dc.field(default_factory=lambda: [0.8, 0.6, 0.2, 1.0])
 
 
 FLIP_SCENARIOS = ("train_items", "unseen_items", "push_and_flip", "fixture_pose",
@@ -218,6 +236,9 @@ class FlipTaskConfig:
     slide_force: list[float] = dc.field(default_factory=lambda: [3.0, 5.0])
     release_deg: float = 85.0
     contact_on_force: float = 1.0  # the touch phase ends above this sensor force [N]
+    # Your own items: when given, one of them is drawn per episode instead of the scenario's
+    # item set (the fixture and its pose still follow the scenario).
+    items: list[FlipItemConfig] = dc.field(default_factory=list)
     camera: WristCameraConfig = dc.field(default_factory=WristCameraConfig)
 
 

@@ -7,8 +7,10 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from acp_drake.config import DIAGRAMS_DIR, REPO_ROOT, load_scenario
+from acp_drake.errors import UserError
 from acp_drake.run import run
 from acp_drake.tasks.flip_episode import draw_flip_scene
 from acp_drake.tasks.flip_objects import LIGHT_FIXTURE, TRAIN_ITEMS, UNSEEN_ITEMS
@@ -37,6 +39,25 @@ def test_the_draw_follows_the_scenario():
     a = draw_flip_scene(_scenario("train_items", 7), np.random.default_rng(7))
     b = draw_flip_scene(_scenario("train_items", 7), np.random.default_rng(7))
     assert a.item == b.item and a.fixture_pose == b.fixture_pose  # same seed, same episode
+
+
+def test_a_users_own_items_replace_the_scenarios():
+    own = ("{name: my_box, kind: box, dimensions: [0.09, 0.05, 0.03], mass: 0.1, mu: 0.6}, "
+           "{name: my_wedge, kind: prism, dimensions: [0.1, 0.05, 0.03], mass: 0.08, mu: 0.6}")
+    scenario = load_scenario(filename=DIAGRAMS_DIR / "flip.yaml",
+                             scenario_text=f"{{flip: {{items: [{own}]}}}}")
+    drawn = {draw_flip_scene(scenario, np.random.default_rng(seed)).item.name
+             for seed in range(12)}
+    assert drawn == {"my_box", "my_wedge"}
+    short = load_scenario(filename=DIAGRAMS_DIR / "flip.yaml", scenario_text=(
+        "{flip: {items: [{name: stub, kind: prism, dimensions: [0.05, 0.05, 0.02], mass: 0.05, "
+        "mu: 0.6}]}}"))
+    with pytest.raises(UserError, match="stub.*pass over"):
+        draw_flip_scene(short, np.random.default_rng(0))
+    bad = load_scenario(filename=DIAGRAMS_DIR / "flip.yaml",
+                        scenario_text="{flip: {items: [{name: blob, kind: sphere}]}}")
+    with pytest.raises(UserError, match=r"flip.items\[0\].*kind"):
+        draw_flip_scene(bad, np.random.default_rng(0))
 
 
 def test_teacher_flips_a_training_item():

@@ -8,15 +8,18 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import Simulator
 
 from acp_drake.config import DIAGRAMS_DIR, load_scenario
 from acp_drake.control.hand import HandTarget, hand_wrench
+from acp_drake.errors import UserError
 from acp_drake.run import build_teacher_diagram, run
 from acp_drake.systems.object_push import ObjectPush
 from acp_drake.tasks.vase import VaseShape, make_grid
+from acp_drake.tasks.wipe import draw_scene
 from acp_drake.tasks.wipe_teacher import (
     CLEAN_HALF_BAND,
     MAX_FACING_ANGLE,
@@ -135,6 +138,20 @@ def test_next_stroke_covers_a_rim_the_last_one_left():
     assert plan._plan_stroke(state, obs)
     rims = [grid.z[:3], grid.z[-3:]]
     assert any(np.all(np.abs(rim - state[5]) <= CLEAN_HALF_BAND) for rim in rims)
+
+
+def test_a_users_own_vase_replaces_the_random_one():
+    text = "{wipe: {vase_height: 0.2, vase_radii: [0.06, 0.075, 0.05]}}"
+    own = load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml", scenario_text=text)
+    scene = draw_scene(own.wipe, np.random.default_rng(4))
+    assert scene.shape == VaseShape(height=0.2, radii=(0.06, 0.075, 0.05))
+    default = load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml")
+    random = draw_scene(default.wipe, np.random.default_rng(4))
+    assert random.shape != scene.shape and random.X_WV.IsExactlyEqualTo(scene.X_WV)
+    bad = load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml",
+                        scenario_text="{wipe: {vase_radii: [0.06, 0.07]}}")
+    with pytest.raises(UserError, match="vase_radii.*3 control radii"):
+        draw_scene(bad.wipe, np.random.default_rng(0))
 
 
 def test_holder_grips_again_where_a_knocked_vase_stands():

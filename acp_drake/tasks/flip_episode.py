@@ -68,10 +68,24 @@ class FlipScene:
     style: FlipStyle
 
 
+def user_items(cfg) -> tuple[ItemSpec, ...]:
+    """The config's own items (`flip.items`) as ItemSpecs; UserError naming a bad one."""
+    specs = []
+    for i, item in enumerate(cfg.items):
+        try:
+            specs.append(ItemSpec(item.name, item.kind, tuple(item.dimensions), item.mass,
+                                  item.mu, tuple(item.rgba)))
+        except ValueError as e:
+            raise UserError(f"flip.items[{i}]: {e}") from None
+    return tuple(specs)
+
+
 def draw_flip_scene(scenario: Scenario, rng: np.random.Generator) -> FlipScene:
-    """The scenario's random item, fixture, fixture pose (jittered), gap and teacher style."""
+    """The scenario's random item (or one of the config's own), fixture, fixture pose
+    (jittered), gap and teacher style."""
     cfg = scenario.flip
     items = UNSEEN_ITEMS if cfg.scenario == "unseen_items" else TRAIN_ITEMS
+    items = user_items(cfg) or items
     item = items[int(rng.integers(len(items)))]
     fixture = LIGHT_FIXTURE if cfg.scenario == "unstable_fixture" else FIXTURE
     if cfg.scenario == "fixture_pose":
@@ -82,7 +96,10 @@ def draw_flip_scene(scenario: Scenario, rng: np.random.Generator) -> FlipScene:
     pose = pose + np.concatenate([rng.uniform(-1, 1, 2) * cfg.position_jitter,
                                   [rng.uniform(-1, 1) * cfg.yaw_jitter]])
     gap = cfg.push_gap if cfg.scenario == "push_and_flip" else 0.0
-    X_WF, X_WI = place_item_against_fixture(item, fixture, tuple(pose), gap=gap)
+    try:
+        X_WF, X_WI = place_item_against_fixture(item, fixture, tuple(pose), gap=gap)
+    except ValueError as e:  # a user's item that this fixture cannot take
+        raise UserError(f"flip: {e}") from None
     style = draw_style(rng, item, cfg, light_fixture=fixture.mass < 1.0)
     return FlipScene(item=item, fixture=fixture, fixture_pose=tuple(float(v) for v in pose),
                      gap=gap, X_WF=X_WF, X_WI=X_WI, style=style)

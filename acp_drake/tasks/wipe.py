@@ -20,6 +20,7 @@ from pydrake.multibody.plant import MultibodyPlant
 
 from acp_drake.cli import write_atomically
 from acp_drake.config import WipeTaskConfig
+from acp_drake.errors import UserError
 from acp_drake.tasks.vase import (
     MarkGrid,
     VaseShape,
@@ -74,8 +75,14 @@ class WipeScene:
 
 
 def draw_scene(config: WipeTaskConfig, rng: np.random.Generator) -> WipeScene:
-    """A random vase, pose, mark (facing the wiping arm at -y) and teacher style."""
+    """A random vase (or the config's own), pose, mark (facing the wiping arm at -y) and
+    teacher style. A user's vase leaves the other draws as they are for the same seed."""
     shape = random_vase(rng)
+    if config.vase_radii:
+        try:
+            shape = VaseShape(config.vase_height, tuple(config.vase_radii))
+        except ValueError as e:
+            raise UserError(f"wipe.vase_height / wipe.vase_radii: {e}") from None
     xy = np.asarray(config.vase_position) + rng.uniform(-1, 1, 2) * config.position_jitter
     yaw = float(rng.uniform(-1, 1) * config.yaw_jitter)
     X_WV = RigidTransform(RollPitchYaw(0.0, 0.0, yaw), [xy[0], xy[1], 0.0])
