@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses as dc
 from typing import Protocol
 
 import numpy as np
@@ -96,3 +97,24 @@ class TeacherHand(LeafSystem):
 
     def _calc_plan_state(self, context: Context, output: BasicVector) -> None:
         output.SetFromVector(context.get_discrete_state(self._state).value()[:self._n])
+
+
+@dc.dataclass
+class TeacherDoneWatch:
+    """Whether a teacher episode may end: its plan's phase (state entry 0) has reached
+    `done_phase`, and `settle_time` [s] has passed since (negative: never end early)."""
+
+    hand: TeacherHand
+    done_phase: int
+    settle_time: float
+    done_time: float | None = None  # when the plan reached done_phase
+
+    def finished(self, root: Context) -> bool:
+        """Called from the simulator's monitor with the root context."""
+        t = root.get_time()
+        if self.done_time is None:
+            state = self.hand.GetOutputPort("plan_state").Eval(self.hand.GetMyContextFromRoot(root))
+            if int(state[0]) == self.done_phase:
+                self.done_time = t
+            return False
+        return self.settle_time >= 0.0 and t >= self.done_time + self.settle_time

@@ -25,7 +25,7 @@ from acp_drake.policy.deploy import attach_policy, policy_camera_config
 from acp_drake.station.cameras import add_wrist_cameras
 from acp_drake.station.models import TOOL_MODEL_NAMES, tool_model_name
 from acp_drake.station.station import Station, add_station
-from acp_drake.systems.teacher_hand import TeacherHand
+from acp_drake.systems.teacher_hand import TeacherDoneWatch, TeacherHand
 from acp_drake.tasks.flip_objects import (
     FIXTURE,
     FIXTURE_LINK,
@@ -111,8 +111,7 @@ class FlipEpisode:
 
     Monitor state (updated by `monitor` at MONITOR_PERIOD): `rotation_deg` (the item's turn
     from its initial orientation, flip_objects.item_rotation_deg), `max_rotation_deg`,
-    `last_progress_time` (when the best rotation last rose by PROGRESS_DEG) and `done_time`
-    (when the teacher's plan reached DONE, or None).
+    `last_progress_time` (when the best rotation last rose by PROGRESS_DEG).
     """
 
     scenario: Scenario
@@ -125,7 +124,7 @@ class FlipEpisode:
     rotation_deg: float = 0.0
     max_rotation_deg: float = 0.0
     last_progress_time: float = 0.0
-    done_time: float | None = None
+    done: TeacherDoneWatch | None = None  # None when a policy drives the arm
     _progress_mark: float = 0.0
     _next_check: float = 0.0
 
@@ -137,16 +136,7 @@ class FlipEpisode:
             return False
         self._next_check = t + MONITOR_PERIOD
         self._update(root)
-        if self.hand is None:
-            return False
-        if self.done_time is None:
-            phase = self.hand.GetOutputPort("plan_state").Eval(
-                self.hand.GetMyContextFromRoot(root))[FlipPlan.PHASE]
-            if int(phase) == FlipPlan.DONE:
-                self.done_time = t
-            return False
-        settle = self.scenario.teacher_settle_time
-        return settle >= 0.0 and t >= self.done_time + settle
+        return self.done is not None and self.done.finished(root)
 
     def _update(self, root: Context) -> None:
         plant = self.station.plant
@@ -277,8 +267,10 @@ def build_flip_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
     cameras = add_wrist_cameras(builder, station, camera)
     if policy is not None:
         attach_policy(builder, station, cameras, policy)
+    done = None if hand is None else TeacherDoneWatch(hand, FlipPlan.DONE,
+                                                      scenario.teacher_settle_time)
     return FlipEpisode(scenario=scenario, scene=scene, station=station, item_body=item_body,
-                       fixture_body=fixture_body, hand=hand, cameras=cameras)
+                       fixture_body=fixture_body, hand=hand, cameras=cameras, done=done)
 
 
 def _add_teacher(builder, scene: FlipScene, station: Station, arm, cfg, tool_body, item_body,

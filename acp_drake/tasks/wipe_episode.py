@@ -27,7 +27,7 @@ from acp_drake.station.models import TOOL_MODEL_NAMES, tool_model_name
 from acp_drake.station.station import Station, add_station
 from acp_drake.systems.mark_cleaner import MarkCleaner
 from acp_drake.systems.object_push import ObjectPush
-from acp_drake.systems.teacher_hand import TeacherHand
+from acp_drake.systems.teacher_hand import TeacherDoneWatch, TeacherHand
 from acp_drake.tasks.vase import (
     is_clean_enough,
     largest_remaining_patch_bbox_cm,
@@ -49,25 +49,14 @@ class WipeEpisode:
     cleaner: MarkCleaner
     push: ObjectPush | None
     cameras: list
-    wiper_hand: TeacherHand | None = None  # None when a policy drives the arms
+    done: TeacherDoneWatch | None = None  # the wiping teacher's; None when a policy drives
     removed: set = dc.field(default_factory=set)
-    done_time: float | None = None  # when the wiping teacher's plan reached DONE
 
     def monitor(self, root: Context) -> bool:
         """Called by the simulator after every step. True once the wiping teacher has finished
         (its last stroke lifted off) and `teacher_settle_time` has passed: the episode may end."""
         self.show_wiped_cells(root)
-        if self.wiper_hand is None:
-            return False
-        t = root.get_time()
-        if self.done_time is None:
-            phase = self.wiper_hand.GetOutputPort("plan_state").Eval(
-                self.wiper_hand.GetMyContextFromRoot(root))[0]
-            if int(phase) == WipePlan.DONE:
-                self.done_time = t
-            return False
-        settle = self.scenario.teacher_settle_time
-        return settle >= 0.0 and t >= self.done_time + settle
+        return self.done is not None and self.done.finished(root)
 
     def show_wiped_cells(self, root: Context) -> None:
         """Removes the wiped cells' visual patches from the scene (the cameras and Meshcat see
@@ -168,9 +157,10 @@ def build_wipe_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
     builder.Connect(wiper_sensor.GetOutputPort("wrench_world"),
                     cleaner.GetInputPort("wrench_world"))
 
-    wiper_hand = None
+    done = None
     if policy is None:
         wiper_hand = _add_teacher(builder, scene, station, surface, cleaner, tools, cfg)
+        done = TeacherDoneWatch(wiper_hand, WipePlan.DONE, scenario.teacher_settle_time)
     push = _add_perturbation(builder, scenario, station, scene, int(vase_body.index()),
                              tools[WIPER], rng)
     camera = cfg.camera if policy is None else policy_camera_config(cfg.camera, policy)
@@ -178,7 +168,7 @@ def build_wipe_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
     if policy is not None:
         attach_policy(builder, station, cameras, policy)
     return WipeEpisode(scenario=scenario, scene=scene, station=station, cleaner=cleaner,
-                       push=push, cameras=cameras, wiper_hand=wiper_hand)
+                       push=push, cameras=cameras, done=done)
 
 
 def _add_teacher(builder, scene: WipeScene, station: Station, surface: VaseSurface,
