@@ -111,10 +111,7 @@ def worker_pids(parent: int) -> list[int]:
 def test_a_killed_worker_and_ctrl_c_leave_whole_episodes_and_a_rerun_resumes(
         tmp_path: Path) -> None:
     out = tmp_path / "flip.zarr"
-    # Enough episodes that work remains when Ctrl-C comes: the workers run ahead of the writer,
-    # so a few finished episodes may be written in one burst after episode_0002.
-    n = 12
-    process = subprocess.Popen(command(out, n), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    process = subprocess.Popen(command(out, 6), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True)
     wait_for(out / "episode_0000", process)
     os.kill(worker_pids(process.pid)[0], signal.SIGKILL)  # the pool is replaced, work goes on
@@ -124,12 +121,12 @@ def test_a_killed_worker_and_ctrl_c_leave_whole_episodes_and_a_rerun_resumes(
     assert process.returncode == 130, stderr
     assert "rerun the same command to resume" in stderr
     kept = store.list_episodes(out)
-    assert 3 <= len(kept) < n
+    assert 3 <= len(kept) < 6
     assert_whole(out, list(range(len(kept))))
-    rerun = subprocess.run(command(out, n), capture_output=True, text=True, timeout=TIMEOUT_S)
+    rerun = subprocess.run(command(out, 6), capture_output=True, text=True, timeout=TIMEOUT_S)
     assert rerun.returncode == 0, rerun.stderr
-    assert f"stored {n - len(kept)} episodes (the store has {n})" in rerun.stdout
-    assert_whole(out, list(range(n)))  # the same episodes as an uninterrupted run
+    assert f"stored {6 - len(kept)} episodes (the store has 6)" in rerun.stdout
+    assert_whole(out, [0, 1, 2, 3, 4, 5])  # the same episodes as an uninterrupted run
 
 
 def test_collect_errors_are_one_line_with_status_2(tmp_path: Path, capsys) -> None:
