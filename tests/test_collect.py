@@ -111,8 +111,11 @@ def worker_pids(parent: int) -> list[int]:
 def test_a_killed_worker_and_ctrl_c_leave_whole_episodes_and_a_rerun_resumes(
         tmp_path: Path) -> None:
     out = tmp_path / "flip.zarr"
+    # SIGINT at its default: a shell's background job inherits it ignored, and Python then
+    # never raises KeyboardInterrupt (the test would see the collection finish with status 0).
     process = subprocess.Popen(command(out, 6), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True)
+                               text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     wait_for(out / "episode_0000", process)
     os.kill(worker_pids(process.pid)[0], signal.SIGKILL)  # the pool is replaced, work goes on
     wait_for(out / "episode_0002", process)
