@@ -72,8 +72,10 @@ def main() -> None:
         ok = sum(bool(s.get("success")) for s in summaries)
         failures = collections.Counter(s.get("failure") for s in summaries if not s["success"])
         peaks = [s.get("peak_force_N", float("nan")) for s in summaries]
+        episode = sum(s.get("sim_time_s", float("nan")) for s in summaries) / len(summaries)
         print(f"  {name:24s} {ok}/{len(summaries)} = {100.0 * ok / len(summaries):5.1f} %  "
-              f"failures {dict(failures)}  peak force max {max(peaks):.1f} N")
+              f"failures {dict(failures)}  peak force max {max(peaks):.1f} N  "
+              f"mean episode {episode:.1f} s")
 
 
 if __name__ == "__main__":
