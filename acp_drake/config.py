@@ -262,8 +262,11 @@ class Scenario:
     # A teacher episode ends this long [s] after the teacher's script has finished (the item
     # released and the finger withdrawn, or the last wipe lifted off), once the scene has had
     # time to settle; the metrics are read then. Negative: always simulate the whole duration.
-    # Policy runs always simulate the whole duration.
     teacher_settle_time: float = 1.0
+    # A policy episode ends once its outcome is settled: a protective stop has tripped, or the
+    # task's success condition (the item stands; the vase is clean and the sponge off it) has
+    # held this long [s]. Negative: always simulate the whole duration.
+    policy_settle_time: float = 2.0
     plant_config: MultibodyPlantConfig = dc.field(default_factory=lambda: MultibodyPlantConfig(
         time_step=0.001,
         contact_model="hydroelastic_with_fallback",
@@ -280,7 +283,9 @@ class Scenario:
     markers: MeshcatMarkersConfig = dc.field(default_factory=MeshcatMarkersConfig)
     # What drives the arms: "scripted" (the station's press-and-slide demo), "teacher" (the
     # task's simulated kinesthetic teacher; needs a task section such as `wipe`), or the path of
-    # a trained policy checkpoint (`python -m acp_drake.train`), run in the task's scene.
+    # a trained policy: a shipped variant (acp, acp_conv, stiff, compliant: policies/<task>/
+    # <variant>.pt) or the path of a checkpoint (`python -m acp_drake.train`), run in the task's
+    # scene.
     policy: str = "scripted"
     wipe: WipeTaskConfig = dc.field(default_factory=WipeTaskConfig)
     flip: FlipTaskConfig = dc.field(default_factory=FlipTaskConfig)
@@ -303,9 +308,14 @@ class Scenario:
             _validate_arm(arm, dt)
         if self.script.stiffness_override:
             _validated_stiffness(self.script.stiffness_override, "script.stiffness_override")
-        if self.policy not in ("scripted", "teacher") and not Path(self.policy).is_file():
-            raise UserError(f"unknown policy {self.policy!r} (choose scripted, teacher or the "
-                            "path of a policy checkpoint)")
+        from acp_drake.policy.shipped import VARIANTS, require_shipped_policy  # (a cycle)
+
+        if self.policy in VARIANTS:
+            require_shipped_policy(self.task, self.policy)  # a missing one says how to train it
+        elif self.policy not in ("scripted", "teacher") and not Path(self.policy).is_file():
+            raise UserError(f"unknown policy {self.policy!r} (choose scripted, teacher, a "
+                            f"shipped variant ({', '.join(VARIANTS)}) or the path of a policy "
+                            "checkpoint)")
         if self.wipe.scenario not in WIPE_SCENARIOS:
             raise UserError(f"unknown wipe scenario {self.wipe.scenario!r} (choose from "
                             f"{', '.join(WIPE_SCENARIOS)})")

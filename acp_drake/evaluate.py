@@ -26,6 +26,7 @@ from acp_drake.evaluation.runner import (
     trial_scenario,
 )
 from acp_drake.evaluation.table import aggregate, format_table
+from acp_drake.policy.shipped import repo_relative
 
 SCENARIOS = {"wipe": WIPE_SCENARIOS, "flip": FLIP_SCENARIOS}
 MAX_SEED = 2**32 - 1  # the simulator's random generator takes 32-bit seeds
@@ -106,11 +107,13 @@ def main(argv: list[str] | None = None) -> None:
     results = {
         "task": args.task,
         "policies": [p.name for p in policies],
-        "policy_files": {p.name: str(p.path) for p in policies},
+        "policy_files": {p.name: repo_relative(p.path) for p in policies},
         "scenarios": scenarios,
         "trials_per_scenario": args.trials,
         "seed_base": args.seed_base,
         "duration_s": duration,
+        # a trial ends early once its outcome is settled (a trip, or success held this long)
+        "policy_settle_time_s": trial_scenario(trials[0]).policy_settle_time,
         "code_version": code_version(),
         "trials": summaries,
         "table": table,

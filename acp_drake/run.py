@@ -23,13 +23,19 @@ from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorStatus
 from pydrake.systems.framework import DiagramBuilder, EventStatus
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 from pydrake.visualization import ApplyVisualizationConfig
 from tqdm import tqdm
 
 from acp_drake.cli import UserErrorParser, exit_on_user_error, write_atomically
 from acp_drake.config import TASKS, Scenario, default_scenario_file, load_scenario
 from acp_drake.errors import UserError
+from acp_drake.policy.config import VARIANTS
+from acp_drake.policy.shipped import (
+    repo_relative,
+    require_shipped_policy,
+    shipped_policy_path,
+)
 from acp_drake.station.station import Station, add_station
 from acp_drake.systems.compliance_decoder import ComplianceDecoder
 from acp_drake.systems.scripted_compliance_source import ScriptedComplianceSource
@@ -37,6 +43,9 @@ from acp_drake.tasks.flip_episode import build_flip_episode
 from acp_drake.tasks.press_and_slide import press_and_slide_waypoint
 from acp_drake.tasks.wipe_episode import build_wipe_episode
 from acp_drake.viz.compliance_markers import ComplianceMarkers
+from acp_drake.viz.rollout_plot import save_rollout_plot
+
+ROLLOUT_LOG_PERIOD = 0.01  # the stiffness plot's samples [s]
 
 
 def _pose_to_transform(pose: np.ndarray) -> RigidTransform:
@@ -110,40 +119,64 @@ def build_teacher_diagram(scenario: Scenario, workdir: Path, meshcat: Meshcat | 
                           policy=None):
     """The task's scene driven by its simulated kinesthetic teacher or, given a loaded
     `policy`, by that policy. Returns (diagram, episode)."""
+    diagram, episode, _ = _build_task_diagram(scenario, workdir, meshcat, policy)
+    return diagram, episode
+
+
+def _build_task_diagram(scenario: Scenario, workdir: Path, meshcat: Meshcat | None = None,
+                        policy=None, log_rollout: bool = False):
+    """build_teacher_diagram, plus (with `log_rollout`, for a policy) per arm a logger of the
+    stiffness that the admittance controller receives and one of the sensor's world wrench, at
+    100 Hz. Returns (diagram, episode, [(stiffness logger, wrench logger) per arm])."""
     builder = DiagramBuilder()
     build = build_wipe_episode if scenario.task == "wipe" else build_flip_episode
     episode = build(builder, scenario, workdir, policy=policy)
+    loggers = []
+    if log_rollout and policy is not None:
+        for arm in episode.station.arms:
+            decoder = builder.GetSubsystemByName(f"{arm.config.name}_decoder")
+            loggers.append(tuple(LogVectorOutput(port, builder, publish_period=ROLLOUT_LOG_PERIOD)
+                                 for port in (decoder.GetOutputPort("stiffness"),
+                                              arm.sensor.GetOutputPort("wrench_world"))))
     if meshcat is not None:
         ApplyVisualizationConfig(scenario.visualization, builder, meshcat=meshcat)
-    return builder.Build(), episode
+    return builder.Build(), episode, loggers
 
 
 def run(*, scenario: Scenario, meshcat: Meshcat | None = None, realtime: bool = False,
-        progress: bool = True, camera_png: Path | None = None) -> dict:
-    """Simulate `scenario` for its duration; return the episode summary. With `camera_png`,
-    the wrist cameras' last frames (side by side) are saved there (teacher runs)."""
+        progress: bool = True, camera_png: Path | None = None,
+        stiffness_png: Path | None = None) -> dict:
+    """Simulate `scenario` for its duration (or until its outcome is settled); return the
+    episode summary. With `camera_png`, the wrist cameras' last frames (side by side) are saved
+    there (task runs); with `stiffness_png`, the policy's stiffness plot (policy runs)."""
     with tempfile.TemporaryDirectory(prefix="acp_drake_") as workdir:
-        return _run(scenario, Path(workdir), meshcat, realtime, progress, camera_png)
+        return _run(scenario, Path(workdir), meshcat, realtime, progress, camera_png,
+                    stiffness_png)
 
 
 def _run(scenario: Scenario, workdir: Path, meshcat: Meshcat | None, realtime: bool,
-         progress: bool, camera_png: Path | None = None) -> dict:
-    episode = None
+         progress: bool, camera_png: Path | None = None,
+         stiffness_png: Path | None = None) -> dict:
+    episode, loggers, policy_file = None, [], None
     if scenario.policy == "teacher":
         diagram, episode = build_teacher_diagram(scenario, workdir, meshcat)
         station = episode.station
     elif scenario.policy != "scripted":
-        policy = load_trained_policy(Path(scenario.policy), scenario.task)
-        diagram, episode = build_teacher_diagram(scenario, workdir, meshcat, policy=policy)
+        policy_file = policy_path(scenario.policy, scenario.task)
+        policy = load_trained_policy(policy_file, scenario.task)
+        diagram, episode, loggers = _build_task_diagram(scenario, workdir, meshcat, policy=policy,
+                                                        log_rollout=stiffness_png is not None)
         station = episode.station
     else:
         diagram, station = build_diagram(scenario, meshcat)
+    if stiffness_png is not None and not loggers:
+        raise UserError("--stiffness_png needs a policy run (--policy acp or a checkpoint)")
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
     if episode is not None:
         def monitor(root):
             if episode.monitor(root):
-                return EventStatus.ReachedTermination(diagram, "the teacher has finished")
+                return EventStatus.ReachedTermination(diagram, "the episode's outcome is settled")
             return EventStatus.Succeeded()
         simulator.set_monitor(monitor)
     if realtime:
@@ -165,11 +198,45 @@ def _run(scenario: Scenario, workdir: Path, meshcat: Meshcat | None, realtime: b
                 break
     wall = time.perf_counter() - wall_start
     summary = summarize(scenario, station, diagram, context, wall)
+    if policy_file is not None:
+        summary["policy_file"] = repo_relative(policy_file)
     if episode is not None:
         summary.update(episode.summarize(context))
         if camera_png is not None:
             save_camera_frames(episode.cameras, context, camera_png)
+    if loggers:
+        save_policy_stiffness_plot(stiffness_png, scenario, station, loggers, context, summary)
     return summary
+
+
+def policy_path(policy: str, task: str) -> Path:
+    """A shipped variant's checkpoint (`acp`, `acp_conv`, `stiff`, `compliant`) or a PATH."""
+    if policy in VARIANTS:
+        return require_shipped_policy(task, policy)
+    return Path(policy)
+
+
+def default_policy(task: str) -> str:
+    """What `run --task T` drives the arms with: the shipped ACP policy, or the task's teacher
+    where none is shipped for that task."""
+    return "acp" if shipped_policy_path(task, "acp").is_file() else "teacher"
+
+
+def save_policy_stiffness_plot(path: Path, scenario: Scenario, station: Station, loggers: list,
+                               context, summary: dict) -> None:
+    """The rollout's stiffness plot (viz.rollout_plot) from the per-arm loggers."""
+    logs = [(k.FindLog(context), w.FindLog(context)) for k, w in loggers]
+    n = min(min(k.num_samples(), w.num_samples()) for k, w in logs)
+    if n == 0:
+        raise UserError("--stiffness_png: the episode is too short to plot")
+    outcome = "success" if summary.get("success") else f"failure: {summary.get('failure')}"
+    task_scenario = getattr(scenario, scenario.task).scenario
+    save_rollout_plot(path, logs[0][0].sample_times()[:n],
+                      [k.data()[:, :n].T for k, _ in logs],
+                      [w.data()[:3, :n].T for _, w in logs],
+                      [arm.config.name for arm in station.arms],
+                      f"{scenario.policy}: {scenario.task} / {task_scenario}, seed "
+                      f"{scenario.random_seed} ({outcome})")
 
 
 def load_trained_policy(path: Path, task: str):
@@ -227,9 +294,12 @@ def make_parser() -> argparse.ArgumentParser:
                         help="YAML applied on top of the scenario file, e.g. "
                              "'{simulation_duration: 4}'")
     parser.add_argument("--policy", default=None,
-                        help="what drives the arms: scripted (the station's press-and-slide "
-                             "demo), teacher, or a trained policy checkpoint PATH (default: "
-                             "teacher, or the --scenario_file's policy)")
+                        help="what drives the arms: a shipped policy (acp, acp_conv, stiff, "
+                             "compliant: policies/<task>/<variant>.pt), a trained checkpoint "
+                             "PATH, teacher (the simulated kinesthetic teacher) or scripted (the "
+                             "station's press-and-slide demo). Default: the shipped acp policy "
+                             "where the task has one, else teacher; with --scenario_file, the "
+                             "file's policy")
     parser.add_argument("--scenario", default=None,
                         help="the task's scenario: wipe: train, small_mark, large_mark, "
                              "perturb_before_contact, perturb_after_contact; flip: train_items, "
@@ -241,7 +311,10 @@ def make_parser() -> argparse.ArgumentParser:
                         help="save the Meshcat animation as a standalone HTML file")
     parser.add_argument("--summary", type=Path, default=None, help="write the summary JSON here")
     parser.add_argument("--camera_png", type=Path, default=None,
-                        help="save the wrist cameras' last frames as a PNG (teacher runs)")
+                        help="save the wrist cameras' last frames as a PNG (task runs)")
+    parser.add_argument("--stiffness_png", type=Path, default=None,
+                        help="save the policy's commanded stiffness over the contact force as "
+                             "a PNG plot (policy runs)")
     return parser
 
 
@@ -249,9 +322,9 @@ def make_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> None:
     """Entry point: parse flags, run, report."""
     args = make_parser().parse_args(argv)
-    # Without a scenario file, the task's simulated teacher runs unless --policy says otherwise
-    # (until a trained policy is shipped); a scenario file brings its own `policy`.
-    policy = args.policy or (None if args.scenario_file else "teacher")
+    # Without a scenario file, the task's shipped ACP policy runs (its teacher where none is
+    # shipped) unless --policy says otherwise; a scenario file brings its own `policy`.
+    policy = args.policy or (None if args.scenario_file else default_policy(args.task))
     scenario_file = args.scenario_file or default_scenario_file(
         args.task, bimanual=policy not in (None, "scripted"))
     scenario = load_scenario(filename=scenario_file, scenario_text=args.scenario_text)
@@ -269,7 +342,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.camera_png is not None and scenario.policy == "scripted":
         raise UserError("--camera_png needs a task run (--policy teacher or a checkpoint): the "
                         "scripted demo has no wrist cameras")
-    for path in (args.record, args.summary, args.camera_png):
+    if args.stiffness_png is not None and scenario.policy in ("teacher", "scripted"):
+        raise UserError("--stiffness_png needs a policy run (--policy acp or a checkpoint)")
+    for path in (args.record, args.summary, args.camera_png, args.stiffness_png):
         if path is not None and not path.parent.is_dir():
             raise UserError(f"folder does not exist for {path}")
     interactive = sys.stdin.isatty() and sys.stdout.isatty()
@@ -281,7 +356,7 @@ def main(argv: list[str] | None = None) -> None:
         if args.record is not None:
             meshcat.StartRecording(frames_per_second=30.0)
     summary = run(scenario=scenario, meshcat=meshcat, realtime=interactive and meshcat is not None,
-                  camera_png=args.camera_png)
+                  camera_png=args.camera_png, stiffness_png=args.stiffness_png)
     if meshcat is not None and args.record is not None:
         meshcat.StopRecording()
         meshcat.PublishRecording()

@@ -104,7 +104,7 @@ def _mean_loss(policy, loader, device, seed: int) -> float:
     return total / max(count, 1)
 
 
-def plot_losses(history: dict, path: Path) -> None:
+def plot_losses(history: dict, path: Path, prediction_type: str = "epsilon") -> None:
     """The training and validation loss per epoch as a PNG (matplotlib, Agg)."""
     import matplotlib
 
@@ -118,7 +118,8 @@ def plot_losses(history: dict, path: Path) -> None:
     if not np.all(np.isnan(val)):
         ax.plot(epochs, val, label="validation (EMA)")
     ax.set_xlabel("epoch")
-    ax.set_ylabel("diffusion loss (noise MSE)")
+    target = "noise" if prediction_type == "epsilon" else "clean actions"
+    ax.set_ylabel(f"diffusion loss (MSE of the predicted {target})")
     if np.all(np.asarray(history["train_loss"]) > 0):
         ax.set_yscale("log")
     ax.grid(True, alpha=0.3)
@@ -281,7 +282,7 @@ def train(args) -> Path:
                             lr_scheduler=lr_scheduler, epoch=epoch + 1,
                             global_step=(epoch + 1) * steps_per_epoch, history=history,
                             dataset=info)
-            plot_losses(history, out / PLOT)
+            plot_losses(history, out / PLOT, config.prediction_type)
         if world > 1:
             torch.distributed.barrier()
     bar.close()
@@ -290,7 +291,7 @@ def train(args) -> Path:
                         global_step=tc.epochs * steps_per_epoch, history=history,
                         dataset=info)
         if history["train_loss"]:
-            plot_losses(history, out / PLOT)
+            plot_losses(history, out / PLOT, config.prediction_type)
         rates = history["samples_per_s"][start_epoch:] or [float("nan")]
         print(f"wrote {out / FINAL} (train loss {history['train_loss'][-1]:.4f}, "
               f"{np.mean(rates):.1f} samples/s)" if history["train_loss"]

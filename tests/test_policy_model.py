@@ -243,3 +243,18 @@ def test_frame_token_cache_changes_nothing_but_the_cost():
     policy.predict_action(obs)
     assert len(policy._frame_tokens) == 4
     assert policy._frame_tokens_version == sum(p._version for p in policy.parameters())
+
+
+def test_reseeded_sampling_repeats_and_another_seed_differs():
+    from acp_drake.policy.acp_policy import ACPPolicy
+
+    config = tiny_config("acp", "flip")
+    policy = ACPPolicy(config).eval()
+    obs = random_obs(config, np.random.default_rng(5))
+    plans = []
+    for seed in (3, 3, 4):
+        policy.reseed(seed)
+        plans.append([policy.predict_action(obs)["reference_pose"] for _ in range(2)])
+    assert np.array_equal(plans[0][0], plans[1][0]) and np.array_equal(plans[0][1], plans[1][1])
+    assert not np.array_equal(plans[0][0], plans[0][1])  # the noise moves on between plans
+    assert not np.array_equal(plans[0][0], plans[2][0])

@@ -14,6 +14,7 @@ from tqdm import tqdm
 
 from acp_drake.config import Scenario, default_scenario_file, load_scenario
 from acp_drake.evaluation.policies import PolicyEntry
+from acp_drake.policy.shipped import repo_relative
 
 # Simulated seconds of an evaluation episode: the demonstrations' lengths.
 EVAL_DURATIONS = {"wipe": 14.0, "flip": 10.0}
@@ -63,10 +64,10 @@ def run_trial(trial: Trial) -> dict:
         summary = run(scenario=trial_scenario(trial), progress=False)
     except Exception as e:  # any crash is the policy's (or the code's) failure, counted
         text = str(e).strip().splitlines()
-        return {"task": trial.task, "policy": trial.policy_path, "seed": trial.seed,
+        return {"task": trial.task, "policy": repo_relative(trial.policy_path), "seed": trial.seed,
                 **identity, "success": False,
                 "failure": f"crash: {type(e).__name__}: {text[0][:200] if text else ''}"}
-    return {**summary, **identity}
+    return {**summary, "policy": repo_relative(trial.policy_path), **identity}
 
 
 def _init_worker() -> None:

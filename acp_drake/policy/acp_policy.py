@@ -48,6 +48,13 @@ class ACPPolicy(nn.Module):
         # re-plan encodes only the frames it has not seen (see `observe`).
         self._frame_tokens: OrderedDict[tuple[int, bytes], torch.Tensor] = OrderedDict()
         self._frame_tokens_version = -1
+        # Deployment only: the noise that predict_action's sampling starts from (see `reseed`).
+        self._generator: torch.Generator | None = None
+
+    def reseed(self, seed: int) -> None:
+        """Seed the noise of every later predict_action without its own generator, so that an
+        episode's plans are a function of its seed (the PolicySystem reseeds at initialisation)."""
+        self._generator = torch.Generator(device=self.device).manual_seed(int(seed))
 
     @property
     def device(self) -> torch.device:
@@ -149,6 +156,7 @@ class ACPPolicy(nn.Module):
         try:
             tokens = (self._cached_image_tokens(torch.from_numpy(inputs["image"])[None])
                       if self.obs_encoder.images else None)
+            generator = self._generator if generator is None else generator
             action = self.sample(batch, generator=generator,
                                  image_tokens=tokens)[0].double().cpu().numpy()
         finally:

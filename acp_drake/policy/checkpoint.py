@@ -96,6 +96,32 @@ def save_checkpoint(path: str | Path, policy: ACPPolicy, *, ema=None, optimizer=
     write_atomically(Path(path), buffer.getvalue())
 
 
+def export_for_inference(source: str | Path, destination: str | Path) -> dict:
+    """A final checkpoint reduced to what inference needs, for shipping: its inference
+    weights in float16 (half the bytes; loading casts them back to float32), the configuration,
+    normaliser, training history, dataset record (the store by file name) and code version.
+    The raw weights and the random state are dropped. Written atomically; returns the exported
+    record."""
+    record = load_checkpoint(source)
+    if record.get("model") is None:
+        raise UserError(f"{source}: not a final checkpoint (train's DIR/policy.pt is one)")
+    exported = {key: record[key] for key in ("format", "version", "config", "normalizer",
+                                              "epoch", "global_step", "history", "dataset",
+                                              "code_version")}
+    # The store is named by its file name alone: its path is the training machine's. Its
+    # fingerprint, episode split and seeds stay.
+    exported["dataset"] = dict(exported["dataset"])
+    if exported["dataset"].get("path"):
+        exported["dataset"]["path"] = Path(exported["dataset"]["path"]).name
+    exported.update(model={k: v.half() if v.is_floating_point() else v
+                           for k, v in record["model"].items()},
+                    raw_model=None, ema=None, optimizer=None, lr_scheduler=None)
+    buffer = io.BytesIO()
+    torch.save(exported, buffer)
+    write_atomically(Path(destination), buffer.getvalue())
+    return exported
+
+
 def load_checkpoint(path: str | Path) -> dict:
     """The checkpoint's record (tensors on the CPU); a missing or foreign file is a UserError."""
     path = Path(path)

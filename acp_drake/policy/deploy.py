@@ -72,7 +72,10 @@ def policy_camera_config(camera, policy):
     return dc.replace(camera, enabled=True, size=[int(w), int(h)], fps=1.0 / policy.config.obs_dt)
 
 
-def attach_policy(builder: DiagramBuilder, station, cameras: list, policy) -> PolicyWiring:
-    """A PolicySystem for a loaded ACPPolicy, wired into the station's arms and cameras."""
-    system = PolicySystem.from_policy(policy, arm_names=[a.config.name for a in station.arms])
+def attach_policy(builder: DiagramBuilder, station, cameras: list, policy,
+                  seed: int | None = None) -> PolicyWiring:
+    """A PolicySystem for a loaded ACPPolicy, wired into the station's arms and cameras; `seed`
+    (the episode's) seeds its sampling noise."""
+    system = PolicySystem.from_policy(policy, arm_names=[a.config.name for a in station.arms],
+                                      seed=seed)
     return add_policy_system(builder, station, cameras, system)

@@ -12,6 +12,15 @@ from acp_drake.policy.config import VARIANTS
 SHIPPED_DIR = REPO_ROOT / "policies"
 
 
+def repo_relative(path: str | Path) -> str:
+    """`path` relative to the repository root when it lies inside it (a shipped policy), else
+    as given: what summaries and results files record, the same on every machine."""
+    try:
+        return str(Path(path).resolve().relative_to(REPO_ROOT.resolve()))
+    except ValueError:
+        return str(path)
+
+
 def shipped_policy_path(task: str, variant: str) -> Path:
     """The shipped checkpoint of `variant` for `task` (whether or not it exists yet)."""
     if task not in TASKS:
@@ -27,6 +36,6 @@ def require_shipped_policy(task: str, variant: str) -> Path:
     if not path.is_file():
         raise UserError(f"no shipped {variant} policy for {task}: {path} is missing; train it "
                         f"with `python -m acp_drake.train --task {task} --data DATA.zarr "
-                        f"--variant {variant} --out runs/{variant}` and copy "
-                        f"runs/{variant}/policy.pt there")
+                        f"--variant {variant} --out runs/{variant}` and `python -m "
+                        f"acp_drake.export runs/{variant}/policy.pt {path}`")
     return path

@@ -69,7 +69,7 @@ class PolicySystem(LeafSystem):
                  image_size: Sequence[int] = (96, 96),
                  force_shape: Sequence[int] = (6, 30, 17), wrench_buffer_size: int = 1000,
                  k_high: float = 5000.0, decoder_k_high: float | None = None,
-                 tick_offset: float = 0.001) -> None:
+                 tick_offset: float = 0.001, seed: int | None = None) -> None:
         super().__init__()
         if force_input not in FORCE_INPUTS:
             raise ValueError(f"force_input must be one of {FORCE_INPUTS}, got {force_input!r}")
@@ -77,6 +77,9 @@ class PolicySystem(LeafSystem):
             raise ValueError(f"execute_steps must be in [1, horizon={horizon}], got "
                              f"{execute_steps}")
         self._policy = policy
+        # With a seed, a policy that has `reseed(seed)` is reseeded at every initialisation,
+        # so that the same episode seed gives the same plans.
+        self._seed = seed
         # Optional: policy.observe(obs) on ticks without a re-plan (e.g. to encode the newest
         # frames once, as they arrive, instead of all of them at the next re-plan).
         self._observe_hook = getattr(policy, "observe", None)
@@ -118,8 +121,9 @@ class PolicySystem(LeafSystem):
     def from_policy(cls, policy, *, arm_names: Sequence[str],
                     camera_names: Sequence[str] | None = None,
                     execute_steps: int | None = None,
-                    tick_offset: float = 0.001) -> PolicySystem:
-        """A PolicySystem shaped by a trained ACPPolicy's config (`policy.config`)."""
+                    tick_offset: float = 0.001, seed: int | None = None) -> PolicySystem:
+        """A PolicySystem shaped by a trained ACPPolicy's config (`policy.config`); `seed`
+        seeds its sampling noise at each initialisation."""
         cfg = policy.config
         if len(arm_names) != cfg.n_arms:
             raise ValueError(f"the policy drives {cfg.n_arms} arm(s), got {list(arm_names)}")
@@ -130,12 +134,15 @@ class PolicySystem(LeafSystem):
                    execute_steps=execute_steps or cfg.execute_steps, period=cfg.obs_dt,
                    n_obs_images=cfg.n_obs_images, n_obs_poses=cfg.n_obs_poses,
                    image_size=cfg.image_size, k_high=cfg.k_high,
-                   decoder_k_high=cfg.decoder_k_high, tick_offset=tick_offset)
+                   decoder_k_high=cfg.decoder_k_high, tick_offset=tick_offset, seed=seed)
 
     # -- the 10 Hz tick ------------------------------------------------------------------
 
     def _hold(self, context: Context, state: State) -> None:
-        """At initialisation: command the measured poses until the first plan."""
+        """At initialisation: reseed the policy's sampling; command the measured poses until
+        the first plan."""
+        if self._seed is not None and hasattr(self._policy, "reseed"):
+            self._policy.reseed(self._seed)
         memory: _Memory = context.get_abstract_state(self._state).get_value()
         poses = np.stack([np.array(p.Eval(context), dtype=float) for p in self._poses])
         hold = np.repeat(poses[:, None], 2, axis=1)

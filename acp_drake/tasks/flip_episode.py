@@ -47,6 +47,7 @@ from acp_drake.tasks.flip_teacher import (
     FlipStyle,
     draw_style,
 )
+from acp_drake.tasks.outcome_watch import OutcomeWatch
 
 MONITOR_PERIOD = 0.02  # the monitor reads the item's pose at 50 Hz [s]
 PROGRESS_DEG = 1.0  # a rise of the best rotation by this much counts as progress
@@ -125,17 +126,21 @@ class FlipEpisode:
     max_rotation_deg: float = 0.0
     last_progress_time: float = 0.0
     done: TeacherDoneWatch | None = None  # None when a policy drives the arm
+    outcome: OutcomeWatch | None = None  # None when the teacher drives the arm
     _progress_mark: float = 0.0
     _next_check: float = 0.0
 
     def monitor(self, root: Context) -> bool:
         """Called by the simulator after every step; reads the item's pose at 50 Hz. True once
-        the teacher has finished and `teacher_settle_time` has passed: the episode may end."""
+        the teacher has finished and `teacher_settle_time` has passed, or once a policy
+        episode's outcome is settled (OutcomeWatch): the episode may end."""
         t = root.get_time()
         if t < self._next_check:
             return False
         self._next_check = t + MONITOR_PERIOD
         self._update(root)
+        if self.outcome is not None:
+            return self.outcome.finished(root, self.rotation_deg > self.scenario.flip.success_deg)
         return self.done is not None and self.done.finished(root)
 
     def _update(self, root: Context) -> None:
@@ -266,11 +271,13 @@ def build_flip_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
     camera = cfg.camera if policy is None else policy_camera_config(cfg.camera, policy)
     cameras = add_wrist_cameras(builder, station, camera)
     if policy is not None:
-        attach_policy(builder, station, cameras, policy)
+        attach_policy(builder, station, cameras, policy, seed=scenario.random_seed)
     done = None if hand is None else TeacherDoneWatch(hand, FlipPlan.DONE,
                                                       scenario.teacher_settle_time)
+    outcome = None if policy is None else OutcomeWatch(station.arms, scenario.policy_settle_time)
     return FlipEpisode(scenario=scenario, scene=scene, station=station, item_body=item_body,
-                       fixture_body=fixture_body, hand=hand, cameras=cameras, done=done)
+                       fixture_body=fixture_body, hand=hand, cameras=cameras, done=done,
+                       outcome=outcome)
 
 
 def _add_teacher(builder, scene: FlipScene, station: Station, arm, cfg, tool_body, item_body,

@@ -28,6 +28,7 @@ from acp_drake.station.station import Station, add_station
 from acp_drake.systems.mark_cleaner import MarkCleaner
 from acp_drake.systems.object_push import ObjectPush
 from acp_drake.systems.teacher_hand import TeacherDoneWatch, TeacherHand
+from acp_drake.tasks.outcome_watch import OutcomeWatch
 from acp_drake.tasks.vase import (
     is_clean_enough,
     largest_remaining_patch_bbox_cm,
@@ -37,6 +38,7 @@ from acp_drake.tasks.wipe import VASE_MODEL, WipeScene, draw_scene
 from acp_drake.tasks.wipe_teacher import HoldPlan, VaseSurface, WipePlan, tool_rotation_facing
 
 WIPER, HOLDER = 0, 1
+OUTCOME_PERIOD = 0.1  # a policy episode's success is checked at 10 Hz [s]
 
 
 @dc.dataclass
@@ -50,13 +52,30 @@ class WipeEpisode:
     push: ObjectPush | None
     cameras: list
     done: TeacherDoneWatch | None = None  # the wiping teacher's; None when a policy drives
+    outcome: OutcomeWatch | None = None  # None when the teacher drives
     removed: set = dc.field(default_factory=set)
+    _next_check: float = 0.0
 
     def monitor(self, root: Context) -> bool:
         """Called by the simulator after every step. True once the wiping teacher has finished
-        (its last stroke lifted off) and `teacher_settle_time` has passed: the episode may end."""
+        (its last stroke lifted off) and `teacher_settle_time` has passed, or once a policy
+        episode's outcome is settled (OutcomeWatch, checked at 10 Hz): the episode may end."""
         self.show_wiped_cells(root)
-        return self.done is not None and self.done.finished(root)
+        if self.outcome is None:
+            return self.done is not None and self.done.finished(root)
+        if root.get_time() < self._next_check:
+            return False
+        self._next_check = root.get_time() + OUTCOME_PERIOD
+        return self.outcome.finished(root, self.succeeds_now(root))
+
+    def succeeds_now(self, root: Context) -> bool:
+        """The success rule at this instant, with the sponge off the vase."""
+        ctx = self.cleaner.GetMyContextFromRoot(root)
+        if self.cleaner.GetOutputPort("in_contact").Eval(ctx)[0] > 0.5:
+            return False
+        wipes = int(self.cleaner.GetOutputPort("wipes").Eval(ctx)[0])
+        grid = dc.replace(self.scene.mark, dirty=self.cleaner.dirty_grid(ctx))
+        return wipes <= self.scenario.wipe.max_wipes and is_clean_enough(grid)
 
     def show_wiped_cells(self, root: Context) -> None:
         """Removes the wiped cells' visual patches from the scene (the cameras and Meshcat see
@@ -166,9 +185,10 @@ def build_wipe_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
     camera = cfg.camera if policy is None else policy_camera_config(cfg.camera, policy)
     cameras = add_wrist_cameras(builder, station, camera)
     if policy is not None:
-        attach_policy(builder, station, cameras, policy)
+        attach_policy(builder, station, cameras, policy, seed=scenario.random_seed)
+    outcome = None if policy is None else OutcomeWatch(station.arms, scenario.policy_settle_time)
     return WipeEpisode(scenario=scenario, scene=scene, station=station, cleaner=cleaner,
-                       push=push, cameras=cameras, done=done)
+                       push=push, cameras=cameras, done=done, outcome=outcome)
 
 
 def _add_teacher(builder, scene: WipeScene, station: Station, surface: VaseSurface,

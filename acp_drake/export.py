@@ -1,0 +1,43 @@
+"""Export a trained policy for shipping: inference weights only, in float16.
+
+    python -m acp_drake.export RUN/policy.pt policies/<task>/<variant>.pt
+
+The exported file loads like any checkpoint (`run --policy`, `evaluate --policy`) and keeps the
+configuration, normaliser, training history, dataset record and code version; it cannot be
+resumed.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from acp_drake.cli import UserErrorParser, exit_on_user_error
+from acp_drake.errors import UserError
+
+
+def make_parser() -> UserErrorParser:
+    """The command-line interface of `python -m acp_drake.export`."""
+    parser = UserErrorParser(prog="python -m acp_drake.export",
+                             description=__doc__.split("\n")[0])
+    parser.add_argument("source", type=Path, help="a final checkpoint (train's DIR/policy.pt)")
+    parser.add_argument("destination", type=Path, help="the exported file")
+    return parser
+
+
+@exit_on_user_error
+def main(argv: list[str] | None = None) -> None:
+    """Entry point."""
+    args = make_parser().parse_args(argv)
+    if not args.destination.parent.is_dir():
+        raise UserError(f"folder does not exist for {args.destination}")
+    from acp_drake.policy.checkpoint import export_for_inference  # torch only when needed
+
+    record = export_for_inference(args.source, args.destination)
+    config = record["config"]
+    size = args.destination.stat().st_size / 1e6
+    print(f"wrote {args.destination} ({size:.1f} MB): {config['task']} {config['variant']}, "
+          f"epoch {record['epoch']}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,18 @@
+# PolicyConfig overrides of the shipped item-flipping policies (all four variants), sized so
+# that each trains on one core of a 2-core CPU in about half an hour:
+#   python -m acp_drake.train --task flip --data data/flip.zarr --variant V \
+#       --config policies/flip/train.yaml --out runs/flip_V
+# A four-layer CNN on the 88 px crop resized to 64 px instead of a ResNet-18, narrower
+# ResNet stages in the FFT force encoder and 128-wide tokens: about 9x the training
+# throughput of the defaults. The U-Net predicts the clean actions ("sample"), which a small
+# budget learns far sooner than the noise.
+image_encoder: small_cnn
+encoder_input_size: [64, 64]
+resnet_widths: [16, 32, 64, 128]
+d_model: 128
+prediction_type: sample
+train:
+  epochs: 20
+  batch_size: 32
+  warmup_steps: 200
+  checkpoint_every: 5

@@ -1,0 +1,38 @@
+"""`python -m acp_drake.export`: a final checkpoint reduced to float16 inference weights."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from acp_drake.export import main
+from acp_drake.policy.acp_policy import ACPPolicy
+from acp_drake.policy.checkpoint import load_checkpoint, load_policy, save_checkpoint
+from tests.policy_data import tiny_config
+
+
+def test_export_keeps_the_inference_weights_in_half_precision(tmp_path):
+    source, exported = tmp_path / "policy.pt", tmp_path / "shipped.pt"
+    policy = ACPPolicy(tiny_config("acp", "flip")).eval()
+    save_checkpoint(source, policy, final=True, epoch=3)
+    main([str(source), str(exported)])
+    record = load_checkpoint(exported)
+    assert record["raw_model"] is None and record["epoch"] == 3
+    assert all(v.dtype != torch.float32 for v in record["model"].values())
+    assert exported.stat().st_size < source.stat().st_size
+    loaded = load_policy(exported)  # strict: every tensor is there
+    for (name, want), got in zip(policy.state_dict().items(), loaded.state_dict().values(),
+                                 strict=True):
+        assert got.dtype == want.dtype, name  # loading casts back to float32
+        assert torch.allclose(got, want, rtol=1e-3, atol=1e-4), name
+
+
+def test_a_resumable_checkpoint_is_a_one_line_error(tmp_path, capsys):
+    source = tmp_path / "latest.pt"
+    save_checkpoint(source, ACPPolicy(tiny_config("acp", "flip")), final=False)
+    with pytest.raises(SystemExit) as exit_info:
+        main([str(source), str(tmp_path / "out.pt")])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert "not a final checkpoint" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "out.pt").exists()
