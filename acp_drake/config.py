@@ -308,11 +308,10 @@ class Scenario:
             _validate_arm(arm, dt)
         if self.script.stiffness_override:
             _validated_stiffness(self.script.stiffness_override, "script.stiffness_override")
-        from acp_drake.policy.shipped import VARIANTS, require_shipped_policy  # (a cycle)
+        from acp_drake.policy.shipped import VARIANTS, policy_file  # (an import cycle)
 
-        if self.policy in VARIANTS:
-            require_shipped_policy(self.task, self.policy)  # a missing one says how to train it
-        elif self.policy not in ("scripted", "teacher") and not Path(self.policy).is_file():
+        if self.policy not in ("scripted", "teacher") and not policy_file(
+                self.policy, self.task).is_file():  # a missing shipped one says how to train it
             raise UserError(f"unknown policy {self.policy!r} (choose scripted, teacher, a "
                             f"shipped variant ({', '.join(VARIANTS)}) or the path of a policy "
                             "checkpoint)")

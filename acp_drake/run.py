@@ -30,12 +30,7 @@ from tqdm import tqdm
 from acp_drake.cli import UserErrorParser, exit_on_user_error, write_atomically
 from acp_drake.config import TASKS, Scenario, default_scenario_file, load_scenario
 from acp_drake.errors import UserError
-from acp_drake.policy.config import VARIANTS
-from acp_drake.policy.shipped import (
-    repo_relative,
-    require_shipped_policy,
-    shipped_policy_path,
-)
+from acp_drake.policy.shipped import policy_file, repo_relative, shipped_policy_path
 from acp_drake.station.station import Station, add_station
 from acp_drake.systems.compliance_decoder import ComplianceDecoder
 from acp_drake.systems.scripted_compliance_source import ScriptedComplianceSource
@@ -157,13 +152,13 @@ def run(*, scenario: Scenario, meshcat: Meshcat | None = None, realtime: bool = 
 def _run(scenario: Scenario, workdir: Path, meshcat: Meshcat | None, realtime: bool,
          progress: bool, camera_png: Path | None = None,
          stiffness_png: Path | None = None) -> dict:
-    episode, loggers, policy_file = None, [], None
+    episode, loggers, checkpoint = None, [], None
     if scenario.policy == "teacher":
         diagram, episode = build_teacher_diagram(scenario, workdir, meshcat)
         station = episode.station
     elif scenario.policy != "scripted":
-        policy_file = policy_path(scenario.policy, scenario.task)
-        policy = load_trained_policy(policy_file, scenario.task)
+        checkpoint = policy_file(scenario.policy, scenario.task)
+        policy = load_trained_policy(checkpoint, scenario.task)
         diagram, episode, loggers = _build_task_diagram(scenario, workdir, meshcat, policy=policy,
                                                         log_rollout=stiffness_png is not None)
         station = episode.station
@@ -198,8 +193,8 @@ def _run(scenario: Scenario, workdir: Path, meshcat: Meshcat | None, realtime: b
                 break
     wall = time.perf_counter() - wall_start
     summary = summarize(scenario, station, diagram, context, wall)
-    if policy_file is not None:
-        summary["policy_file"] = repo_relative(policy_file)
+    if checkpoint is not None:
+        summary["policy_file"] = repo_relative(checkpoint)
     if episode is not None:
         summary.update(episode.summarize(context))
         if camera_png is not None:
@@ -207,13 +202,6 @@ def _run(scenario: Scenario, workdir: Path, meshcat: Meshcat | None, realtime: b
     if loggers:
         save_policy_stiffness_plot(stiffness_png, scenario, station, loggers, context, summary)
     return summary
-
-
-def policy_path(policy: str, task: str) -> Path:
-    """A shipped variant's checkpoint (`acp`, `acp_conv`, `stiff`, `compliant`) or a PATH."""
-    if policy in VARIANTS:
-        return require_shipped_policy(task, policy)
-    return Path(policy)
 
 
 def default_policy(task: str) -> str:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from acp_drake.errors import UserError
 from acp_drake.policy.config import VARIANTS
-from acp_drake.policy.shipped import require_shipped_policy
+from acp_drake.policy.shipped import policy_file
 
 
 @dc.dataclass(frozen=True)
@@ -28,10 +28,8 @@ def resolve_policies(task: str, spec: str) -> list[PolicyEntry]:
         raise UserError("--policy is empty (give a checkpoint PATH, a variant or all)")
     entries = []
     for name in dict.fromkeys(names):
-        if name in VARIANTS:
-            entries.append(PolicyEntry(name, require_shipped_policy(task, name)))
-        elif Path(name).is_file():
-            entries.append(PolicyEntry(name, Path(name)))
+        if name in VARIANTS or Path(name).is_file():
+            entries.append(PolicyEntry(name, policy_file(name, task)))
         else:
             raise UserError(f"--policy {name}: neither a checkpoint file nor a variant (choose "
                             f"from {', '.join(VARIANTS)}, all, or give a PATH)")

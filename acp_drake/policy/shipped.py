@@ -39,3 +39,9 @@ def require_shipped_policy(task: str, variant: str) -> Path:
                         f"--variant {variant} --out runs/{variant}` and `python -m "
                         f"acp_drake.export runs/{variant}/policy.pt {path}`")
     return path
+
+
+def policy_file(policy: str, task: str) -> Path:
+    """The checkpoint that `--policy` names: a shipped variant's (acp, acp_conv, stiff,
+    compliant; a UserError saying how to train it when it is missing) or the PATH as given."""
+    return require_shipped_policy(task, policy) if policy in VARIANTS else Path(policy)

@@ -70,12 +70,16 @@ class WipeEpisode:
 
     def succeeds_now(self, root: Context) -> bool:
         """The success rule at this instant, with the sponge off the vase."""
+        grid, wipes, in_contact = self._cleaning(root)
+        return (not in_contact and wipes <= self.scenario.wipe.max_wipes
+                and is_clean_enough(grid))
+
+    def _cleaning(self, root: Context) -> tuple:
+        """(the mark grid as it stands, completed wipes, whether the sponge is on the vase)."""
         ctx = self.cleaner.GetMyContextFromRoot(root)
-        if self.cleaner.GetOutputPort("in_contact").Eval(ctx)[0] > 0.5:
-            return False
-        wipes = int(self.cleaner.GetOutputPort("wipes").Eval(ctx)[0])
         grid = dc.replace(self.scene.mark, dirty=self.cleaner.dirty_grid(ctx))
-        return wipes <= self.scenario.wipe.max_wipes and is_clean_enough(grid)
+        wipes = int(self.cleaner.GetOutputPort("wipes").Eval(ctx)[0])
+        return grid, wipes, bool(self.cleaner.GetOutputPort("in_contact").Eval(ctx)[0] > 0.5)
 
     def show_wiped_cells(self, root: Context) -> None:
         """Removes the wiped cells' visual patches from the scene (the cameras and Meshcat see
@@ -97,12 +101,8 @@ class WipeEpisode:
 
     def summarize(self, root: Context) -> dict:
         """The wiping metrics and the paper's success rule."""
-        grid = dc.replace(self.scene.mark,
-                          dirty=self.cleaner.dirty_grid(self.cleaner.GetMyContextFromRoot(root)))
-        ctx = self.cleaner.GetMyContextFromRoot(root)
-        wipes = int(self.cleaner.GetOutputPort("wipes").Eval(ctx)[0])
-        if self.cleaner.GetOutputPort("in_contact").Eval(ctx)[0] > 0.5:
-            wipes += 1  # a stroke still in contact at the end counts
+        grid, wipes, in_contact = self._cleaning(root)
+        wipes += int(in_contact)  # a stroke still in contact at the end counts
         peak, tripped = 0.0, False
         for arm in self.station.arms:
             a_ctx = arm.admittance.GetMyContextFromRoot(root)
