@@ -1,10 +1,11 @@
 """Export a trained policy for shipping: inference weights only, in float16.
 
-    python -m acp_drake.export RUN/policy.pt policies/<task>/<variant>.pt
+    python -m acp_drake.export RUN/policy.pt policies/<task>/<variant>.pt [--as-variant V]
 
 The exported file loads like any checkpoint (`run --policy`, `evaluate --policy`) and keeps the
 configuration, normaliser, training history, dataset record and code version; it cannot be
-resumed.
+resumed. The stiff and compliant baselines are one network executed at two stiffnesses, so one
+training ships as both: `--as-variant compliant` exports a stiff run as the compliant policy.
 """
 
 from __future__ import annotations
@@ -21,6 +22,9 @@ def make_parser() -> UserErrorParser:
                              description=__doc__.split("\n")[0])
     parser.add_argument("source", type=Path, help="a final checkpoint (train's DIR/policy.pt)")
     parser.add_argument("destination", type=Path, help="the exported file")
+    parser.add_argument("--as-variant", "--as_variant", dest="as_variant", default=None,
+                        choices=("stiff", "compliant"),
+                        help="ship a baseline as the other baseline (the same training)")
     return parser
 
 
@@ -32,11 +36,13 @@ def main(argv: list[str] | None = None) -> None:
         raise UserError(f"folder does not exist for {args.destination}")
     from acp_drake.policy.checkpoint import export_for_inference  # torch only when needed
 
-    record = export_for_inference(args.source, args.destination)
+    record = export_for_inference(args.source, args.destination, args.as_variant)
     config = record["config"]
     size = args.destination.stat().st_size / 1e6
     print(f"wrote {args.destination} ({size:.1f} MB): {config['task']} {config['variant']}, "
-          f"epoch {record['epoch']}")
+          f"epoch {record['epoch']}"
+          + (f" (trained as {record['trained_as']})"
+             if record["trained_as"] != config["variant"] else ""))
 
 
 if __name__ == "__main__":

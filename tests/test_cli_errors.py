@@ -153,7 +153,8 @@ def test_short_valid_run_writes_summary(runs) -> None:
     assert set(data) >= {"task", "policy", "seed", "sim_time_s", "wall_time_s",
                          "real_time_factor", "peak_force_N", "force_limit_tripped"}
     assert data["task"] == "wipe"
-    assert data["policy"] == "teacher"  # the default until a trained policy is shipped
+    assert data["policy"] == "acp"  # the shipped wiping policy is the default
+    assert data["policy_file"] == "policies/wipe/acp.pt"
     assert data["seed"] == 0
     assert data["sim_time_s"] == pytest.approx(0.3, abs=1e-6)
     assert data["wall_time_s"] > 0

@@ -36,3 +36,27 @@ def test_a_resumable_checkpoint_is_a_one_line_error(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "not a final checkpoint" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "out.pt").exists()
+
+
+def test_a_stiff_run_ships_as_the_compliant_baseline(tmp_path):
+    source, exported = tmp_path / "policy.pt", tmp_path / "compliant.pt"
+    policy = ACPPolicy(tiny_config("stiff", "flip")).eval()
+    save_checkpoint(source, policy, final=True)
+    main([str(source), str(exported), "--as-variant", "compliant"])
+    record = load_checkpoint(exported)
+    assert record["trained_as"] == "stiff" and record["config"]["variant"] == "compliant"
+    loaded = load_policy(exported)
+    assert loaded.config.variant == "compliant" and loaded.config.uniform_stiffness == 500.0
+    for name, want in policy.state_dict().items():
+        assert torch.allclose(loaded.state_dict()[name], want, rtol=1e-3, atol=1e-4), name
+
+
+def test_only_a_baseline_ships_as_another_variant(tmp_path, capsys):
+    source = tmp_path / "policy.pt"
+    save_checkpoint(source, ACPPolicy(tiny_config("acp", "flip")), final=True)
+    with pytest.raises(SystemExit) as exit_info:
+        main([str(source), str(tmp_path / "out.pt"), "--as-variant", "compliant"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert "cannot be shipped as compliant" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "out.pt").exists()

@@ -44,7 +44,8 @@ def test_checkpoint_runs_in_the_flip_scene(flip_checkpoint, tmp_path):
 
 
 def test_run_defaults_to_the_shipped_acp_policy_where_one_is_shipped(tmp_path, monkeypatch):
-    assert default_policy("flip") == "acp"  # policies/flip/acp.pt is in the repository
+    assert default_policy("flip") == "acp"  # policies/<task>/acp.pt is in the repository
+    assert default_policy("wipe") == "acp"
     monkeypatch.setattr("acp_drake.run.shipped_policy_path", lambda task, variant: tmp_path / "x")
     assert default_policy("wipe") == "teacher"
 

@@ -20,9 +20,10 @@ from acp_drake.train import build_config
 SHIPPED = sorted(SHIPPED_DIR.glob("*/*.pt"))
 
 
-def test_the_four_flip_variants_are_shipped():
+@pytest.mark.parametrize("task", ["flip", "wipe"])
+def test_the_four_variants_are_shipped(task):
     for variant in VARIANTS:
-        assert shipped_policy_path("flip", variant).is_file(), variant
+        assert shipped_policy_path(task, variant).is_file(), variant
 
 
 def expected_config(task: str, variant: str):
@@ -50,15 +51,27 @@ def test_shipped_checkpoint_loads_and_matches_the_code(path):
     assert not policy.training
 
 
-def test_evaluate_runs_a_shipped_policy_by_name(tmp_path):
+@pytest.mark.parametrize(("task", "scenario", "duration"),
+                         [("flip", "unseen_items", 1.0), ("wipe", "perturb_after_contact", 0.5)])
+def test_evaluate_runs_a_shipped_policy_by_name(tmp_path, task, scenario, duration):
     out = tmp_path / "results.json"
-    evaluate_main(["--task", "flip", "--policy", "acp", "--scenarios", "unseen_items",
-                   "--trials", "1", "--workers", "0", "--duration", "1.0", "--out", str(out)])
+    evaluate_main(["--task", task, "--policy", "acp", "--scenarios", scenario, "--trials", "1",
+                   "--workers", "0", "--duration", str(duration), "--out", str(out)])
     results = json.loads(out.read_text())
     assert results["policies"] == ["acp"]
-    assert results["policy_files"] == {"acp": "policies/flip/acp.pt"}  # the same everywhere
+    assert results["policy_files"] == {"acp": f"policies/{task}/acp.pt"}  # the same everywhere
     (trial,) = results["trials"]
-    assert trial["policy"] == "policies/flip/acp.pt"
-    assert trial["scenario"] == "unseen_items" and trial["policy_name"] == "acp"
-    assert 0.0 < trial["sim_time_s"] <= 1.0 + 1e-9
+    assert trial["policy"] == f"policies/{task}/acp.pt"
+    assert trial["scenario"] == scenario and trial["policy_name"] == "acp"
+    assert 0.0 < trial["sim_time_s"] <= duration + 1e-9
     assert results["table"]["acp"]["overall"]["n"] == 1
+
+
+@pytest.mark.parametrize("task", ["flip", "wipe"])
+def test_the_two_baselines_are_one_network(task):
+    """stiff and compliant are the same training executed at 5000 and 500 N/m (README)."""
+    stiff, compliant = (load_checkpoint(shipped_policy_path(task, v))
+                        for v in ("stiff", "compliant"))
+    assert stiff["model"].keys() == compliant["model"].keys()
+    assert all(stiff["model"][k].equal(compliant["model"][k]) for k in stiff["model"])
+    assert compliant.get("trained_as", "compliant") in ("stiff", "compliant")

@@ -96,18 +96,32 @@ def save_checkpoint(path: str | Path, policy: ACPPolicy, *, ema=None, optimizer=
     write_atomically(Path(path), buffer.getvalue())
 
 
-def export_for_inference(source: str | Path, destination: str | Path) -> dict:
+# The two baselines are one network (reference poses from the same observations, trained on
+# the same data with the same budget and seed); only the stiffness that executes it differs.
+BASELINES = ("stiff", "compliant")
+
+
+def export_for_inference(source: str | Path, destination: str | Path,
+                         as_variant: str | None = None) -> dict:
     """A final checkpoint reduced to what inference needs, for shipping: its inference
     weights in float16 (half the bytes; loading casts them back to float32), the configuration,
     normaliser, training history, dataset record (the store by file name) and code version.
-    The raw weights and the random state are dropped. Written atomically; returns the exported
-    record."""
+    The raw weights and the random state are dropped. `as_variant` ships a baseline as the
+    other baseline (stiff as compliant or back), whose training is the same; the record keeps
+    `trained_as`. Written atomically; returns the exported record."""
     record = load_checkpoint(source)
     if record.get("model") is None:
         raise UserError(f"{source}: not a final checkpoint (train's DIR/policy.pt is one)")
     exported = {key: record[key] for key in ("format", "version", "config", "normalizer",
                                               "epoch", "global_step", "history", "dataset",
                                               "code_version")}
+    trained = record["config"]["variant"]
+    exported["trained_as"] = record.get("trained_as", trained)
+    if as_variant is not None and as_variant != trained:
+        if trained not in BASELINES or as_variant not in BASELINES:
+            raise UserError(f"{source}: a {trained} policy cannot be shipped as {as_variant} "
+                            f"(only the baselines, {' and '.join(BASELINES)}, share a network)")
+        exported["config"] = dict(exported["config"], variant=as_variant)
     # The store is named by its file name alone: its path is the training machine's. Its
     # fingerprint, episode split and seeds stay.
     exported["dataset"] = dict(exported["dataset"])
