@@ -8,7 +8,9 @@ k |virtual - reference| at the reference pose (REFERENCE.md section 2); the labe
 measured force. The samples are those whose horizon starts out of contact (under 1 N implied)
 and reaches contact (over 2 N): the transition where a wrongly paired k and virtual target
 trip the force limit. Prints the largest implied force over each sample's horizon, labelled and
-predicted, for the training and the held-out episodes.
+predicted, for the training and the held-out episodes. It also prints where the force comes
+from: on the waypoints labelled stiff (k > 4000 N/m, where the label's virtual target lies a
+fraction of a millimetre from the reference), the predicted distance between the two.
 """
 
 from __future__ import annotations
@@ -21,11 +23,18 @@ import torch
 from acp_drake.policy.checkpoint import load_policy
 from acp_drake.policy.dataset import load_dataset
 
+STIFF = 4000.0  # a waypoint labelled above this stiffness [N/m] is "stiff"
+
+
+def offset(actions: np.ndarray, arm: int) -> np.ndarray:
+    """|virtual - reference| [m] per waypoint of one arm's ACP actions (..., H, 19 arms)."""
+    a = actions[..., 19 * arm:19 * (arm + 1)]
+    return np.linalg.norm(a[..., 9:12] - a[..., 0:3], axis=-1)
+
 
 def implied_force(actions: np.ndarray, arm: int) -> np.ndarray:
-    """k |virtual - reference| [N] per waypoint of one arm's ACP actions (..., H, 19 arms)."""
-    a = actions[..., 19 * arm:19 * (arm + 1)]
-    return np.maximum(a[..., 18], 0.0) * np.linalg.norm(a[..., 9:12] - a[..., 0:3], axis=-1)
+    """k |virtual - reference| [N] per waypoint of one arm's ACP actions."""
+    return np.maximum(actions[..., 19 * arm + 18], 0.0) * offset(actions, arm)
 
 
 def contact_onsets(dataset, arm: int, limit: int) -> np.ndarray:
@@ -67,14 +76,23 @@ def main() -> None:
         if len(indices) == 0:
             print(f"{name}: no contact-onset samples")
             continue
-        labelled = implied_force(dataset.actions[indices], args.arm).max(axis=1)
-        predicted = implied_force(predicted_actions(policy, dataset, indices, args.seed),
-                                  args.arm).max(axis=1)
+        label_actions = dataset.actions[indices]
+        pred_actions = predicted_actions(policy, dataset, indices, args.seed)
+        labelled = implied_force(label_actions, args.arm).max(axis=1)
+        predicted = implied_force(pred_actions, args.arm).max(axis=1)
+        stiff = label_actions[..., 19 * args.arm + 18] > STIFF
+        stiff_offset = offset(pred_actions, args.arm)[stiff] * 1000.0
+        stiff_label = offset(label_actions, args.arm)[stiff] * 1000.0
         print(f"{name}: {len(indices)} contact-onset samples of arm {args.arm}; largest implied "
               f"force over the horizon: labelled median {np.median(labelled):.1f} N "
               f"(max {labelled.max():.1f}), predicted median {np.median(predicted):.1f} N "
               f"(90th percentile {np.percentile(predicted, 90):.1f}, max {predicted.max():.1f}); "
               f"ratio of medians {np.median(predicted) / np.median(labelled):.2f}")
+        if stiff.any():
+            print(f"  {stiff.sum()} waypoints labelled stiff: predicted |virtual - reference| "
+                  f"median {np.median(stiff_offset):.2f} mm (90th percentile "
+                  f"{np.percentile(stiff_offset, 90):.2f}), labelled median "
+                  f"{np.median(stiff_label):.2f} mm (max {stiff_label.max():.2f})")
 
 
 if __name__ == "__main__":
