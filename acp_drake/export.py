@@ -14,6 +14,7 @@ from pathlib import Path
 
 from acp_drake.cli import UserErrorParser, exit_on_user_error
 from acp_drake.errors import UserError
+from acp_drake.policy.config import BASELINE_STIFFNESS
 
 
 def make_parser() -> UserErrorParser:
@@ -23,7 +24,7 @@ def make_parser() -> UserErrorParser:
     parser.add_argument("source", type=Path, help="a final checkpoint (train's DIR/policy.pt)")
     parser.add_argument("destination", type=Path, help="the exported file")
     parser.add_argument("--as-variant", "--as_variant", dest="as_variant", default=None,
-                        choices=("stiff", "compliant"),
+                        choices=tuple(BASELINE_STIFFNESS),
                         help="ship a baseline as the other baseline (the same training)")
     return parser
 

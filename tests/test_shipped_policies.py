@@ -74,4 +74,4 @@ def test_the_two_baselines_are_one_network(task):
                         for v in ("stiff", "compliant"))
     assert stiff["model"].keys() == compliant["model"].keys()
     assert all(stiff["model"][k].equal(compliant["model"][k]) for k in stiff["model"])
-    assert compliant.get("trained_as", "compliant") in ("stiff", "compliant")
+    assert compliant["config"] == {**stiff["config"], "variant": "compliant"}

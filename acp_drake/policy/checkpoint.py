@@ -14,7 +14,7 @@ from acp_drake.cli import write_atomically
 from acp_drake.config import REPO_ROOT
 from acp_drake.errors import UserError
 from acp_drake.policy.acp_policy import ACPPolicy
-from acp_drake.policy.config import config_from_dict
+from acp_drake.policy.config import BASELINE_STIFFNESS, config_from_dict
 
 FORMAT = "acp_drake.policy"
 VERSION = 1
@@ -98,7 +98,7 @@ def save_checkpoint(path: str | Path, policy: ACPPolicy, *, ema=None, optimizer=
 
 # The two baselines are one network (reference poses from the same observations, trained on
 # the same data with the same budget and seed); only the stiffness that executes it differs.
-BASELINES = ("stiff", "compliant")
+BASELINES = tuple(BASELINE_STIFFNESS)
 
 
 def export_for_inference(source: str | Path, destination: str | Path,
