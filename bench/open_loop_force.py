@@ -26,20 +26,24 @@ from acp_drake.policy.dataset import load_dataset
 STIFF = 4000.0  # a waypoint labelled above this stiffness [N/m] is "stiff"
 
 
-def offset(actions: np.ndarray, arm: int) -> np.ndarray:
-    """|virtual - reference| [m] per waypoint of one arm's ACP actions (..., H, 19 arms)."""
+def offset(actions: np.ndarray, arm: int, encoding: str) -> np.ndarray:
+    """|virtual - reference| [m] per waypoint of one arm's ACP actions (..., H, 19 arms),
+    whose virtual target is encoded by `encoding` (acp_drake.policy.actions)."""
     a = actions[..., 19 * arm:19 * (arm + 1)]
-    return np.linalg.norm(a[..., 9:12] - a[..., 0:3], axis=-1)
+    if encoding == "observed":  # both relative to the observed pose
+        return np.linalg.norm(a[..., 9:12] - a[..., 0:3], axis=-1)
+    d = np.linalg.norm(a[..., 9:12], axis=-1)  # in the reference frame
+    return d / np.maximum(a[..., 18], 1.0) if encoding == "force" else d
 
 
-def implied_force(actions: np.ndarray, arm: int) -> np.ndarray:
+def implied_force(actions: np.ndarray, arm: int, encoding: str) -> np.ndarray:
     """k |virtual - reference| [N] per waypoint of one arm's ACP actions."""
-    return np.maximum(actions[..., 19 * arm + 18], 0.0) * offset(actions, arm)
+    return np.maximum(actions[..., 19 * arm + 18], 0.0) * offset(actions, arm, encoding)
 
 
 def contact_onsets(dataset, arm: int, limit: int) -> np.ndarray:
     """Indices of the first `limit` samples whose labelled horizon goes into contact."""
-    labelled = implied_force(dataset.actions, arm)
+    labelled = implied_force(dataset.actions, arm, dataset.config.virtual_target_encoding)
     return np.flatnonzero((labelled[:, 0] < 1.0) & (labelled.max(axis=1) > 2.0))[:limit]
 
 
@@ -71,6 +75,7 @@ def main() -> None:
     if not 0 <= args.arm < policy.config.n_arms:
         parser.error(f"--arm must be in [0, {policy.config.n_arms - 1}]")
     train, val, _ = load_dataset(args.store, policy.config, policy.config.train.seed)
+    encoding = policy.config.virtual_target_encoding
     for name, dataset in (("training", train), ("held-out", val)):
         indices = contact_onsets(dataset, args.arm, args.samples)
         if len(indices) == 0:
@@ -78,12 +83,13 @@ def main() -> None:
             continue
         label_actions = dataset.actions[indices]
         pred_actions = predicted_actions(policy, dataset, indices, args.seed)
-        labelled = implied_force(label_actions, args.arm).max(axis=1)
-        predicted = implied_force(pred_actions, args.arm).max(axis=1)
+        labelled = implied_force(label_actions, args.arm, encoding).max(axis=1)
+        predicted = implied_force(pred_actions, args.arm, encoding).max(axis=1)
         stiff = label_actions[..., 19 * args.arm + 18] > STIFF
-        stiff_offset = offset(pred_actions, args.arm)[stiff] * 1000.0
-        stiff_label = offset(label_actions, args.arm)[stiff] * 1000.0
-        print(f"{name}: {len(indices)} contact-onset samples of arm {args.arm}; largest implied "
+        stiff_offset = offset(pred_actions, args.arm, encoding)[stiff] * 1000.0
+        stiff_label = offset(label_actions, args.arm, encoding)[stiff] * 1000.0
+        print(f"{name} ({encoding} encoding): {len(indices)} contact-onset samples of arm "
+              f"{args.arm}; largest implied "
               f"force over the horizon: labelled median {np.median(labelled):.1f} N "
               f"(max {labelled.max():.1f}), predicted median {np.median(predicted):.1f} N "
               f"(90th percentile {np.percentile(predicted, 90):.1f}, max {predicted.max():.1f}); "

@@ -12,6 +12,7 @@ import torch
 from acp_drake.control.rotations import quat_normalize, quat_to_matrix
 from acp_drake.errors import UserError
 from acp_drake.policy.actions import (
+    VIRTUAL_TARGET_ENCODINGS,
     decode_actions,
     encode_actions,
     pose_features,
@@ -153,14 +154,17 @@ def test_action_features_round_trip_and_frames():
     rng = np.random.default_rng(1)
     observed, ref, virt = random_poses(rng), random_poses(rng, 16), random_poses(rng, 16)
     k = rng.uniform(200, 5000, 16)
-    action = encode_actions(ref, observed, virt, k)
-    assert action.shape == (16, 19)
-    out = decode_actions(action, observed)
-    for key, want in (("reference_pose", ref), ("virtual_target", virt)):
-        got = out[key]
-        assert np.allclose(got[:, :3], want[:, :3])
-        assert np.allclose(np.abs(np.sum(got[:, 3:] * want[:, 3:], -1)), 1.0)
-    assert np.allclose(out["stiffness"], k)
+    for encoding in VIRTUAL_TARGET_ENCODINGS:
+        action = encode_actions(ref, observed, virt, k, encoding=encoding)
+        assert action.shape == (16, 19)
+        out = decode_actions(action, observed, encoding=encoding)
+        for key, want in (("reference_pose", ref), ("virtual_target", virt)):
+            got = out[key]
+            assert np.allclose(got[:, :3], want[:, :3])
+            assert np.allclose(np.abs(np.sum(got[:, 3:] * want[:, 3:], -1)), 1.0)
+        assert np.allclose(out["stiffness"], k)
+    with pytest.raises(ValueError, match="encoding"):
+        encode_actions(ref, observed, virt, k, encoding="world")
     # The 6-D rotation is the first two COLUMNS of R.
     R = quat_to_matrix(observed[3:])
     assert np.allclose(pose_to_9d(observed)[3:], np.r_[R[:, 0], R[:, 1]])
@@ -236,7 +240,8 @@ def test_frame_token_cache_changes_nothing_but_the_cost():
     assert len(policy._frame_tokens) == 2
     got = policy.predict_action(obs, generator=torch.Generator().manual_seed(0))
     assert len(policy._frame_tokens) == 4
-    decoded = decode_actions(want[0, :, :19].double().numpy(), obs["poses"][0, -1])
+    decoded = decode_actions(want[0, :, :19].double().numpy(), obs["poses"][0, -1],
+                             encoding=config.virtual_target_encoding)
     assert np.allclose(got["reference_pose"][0], decoded["reference_pose"], atol=1e-6)
     with torch.no_grad():  # new weights: the cached tokens are dropped
         next(policy.parameters()).add_(1.0)
@@ -258,3 +263,35 @@ def test_reseeded_sampling_repeats_and_another_seed_differs():
     assert np.array_equal(plans[0][0], plans[1][0]) and np.array_equal(plans[0][1], plans[1][1])
     assert not np.array_equal(plans[0][0], plans[0][1])  # the noise moves on between plans
     assert not np.array_equal(plans[0][0], plans[2][0])
+
+
+def test_virtual_target_encodings_hold_the_offset_and_the_force():
+    # A virtual target 4 mm along the reference's tool z, at k = 800 N/m: "offset" holds the
+    # offset in the reference frame, "force" the spring force k d = 3.2 N, whatever the
+    # observed pose; "observed" mixes in where the reference is from the observed pose.
+    rng = np.random.default_rng(5)
+    observed, ref = random_poses(rng), random_poses(rng, 4)
+    R = quat_to_matrix(ref[:, 3:])
+    virt = ref.copy()
+    virt[:, :3] += 0.004 * R[:, :, 2]
+    k = np.full(4, 800.0)
+    offset = encode_actions(ref, observed, virt, k, encoding="offset")
+    force = encode_actions(ref, observed, virt, k, encoding="force")
+    assert np.allclose(offset[:, 9:12], [0, 0, 0.004]) and np.allclose(force[:, 9:12], [0, 0, 3.2])
+    assert np.allclose(offset[:, 12:18], [1, 0, 0, 0, 1, 0])  # same orientation as the ref
+    observed_enc = encode_actions(ref, observed, virt, k, encoding="observed")
+    assert not np.allclose(observed_enc[:, 9:12], offset[:, 9:12], atol=1e-3)
+    # Decoding "force" with half the stiffness doubles the offset: the force is kept.
+    force[:, 18] = 400.0
+    out = decode_actions(force, observed, encoding="force")
+    d = out["virtual_target"][:, :3] - out["reference_pose"][:, :3]
+    assert np.allclose(np.linalg.norm(d, axis=-1), 0.008)
+    assert np.allclose(out["stiffness"] * np.linalg.norm(d, axis=-1), 3.2)
+    # Checkpoints written before the field was added decode as "observed".
+    from acp_drake.policy.config import config_from_dict
+    old = dc.asdict(dc.replace(PolicyConfig(), virtual_target_encoding="force"))
+    del old["virtual_target_encoding"]
+    assert config_from_dict(old).virtual_target_encoding == "observed"
+    assert PolicyConfig().virtual_target_encoding == "observed"
+    with pytest.raises(UserError, match="virtual_target_encoding"):
+        dc.replace(PolicyConfig(), virtual_target_encoding="world").validate()

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from acp_drake.policy.acp_policy import ACPPolicy
-from acp_drake.policy.actions import absolute_pose, decode_actions
+from acp_drake.policy.actions import VIRTUAL_TARGET_ENCODINGS, absolute_pose, decode_actions
 from acp_drake.policy.checkpoint import load_checkpoint, load_policy, save_checkpoint
 from acp_drake.policy.dataset import fingerprint, load_dataset, open_store
 from acp_drake.policy.features import model_inputs
@@ -95,7 +95,8 @@ def test_tiny_model_overfits_and_ddim_reproduces_the_actions():
     # Through predict_action, in world coordinates: the stiffness and the waypoints.
     for i in range(4):
         out = policy.predict_action(obs[i], generator=torch.Generator().manual_seed(0))
-        want = decode_actions(actions[i], obs[i]["poses"][0, -1])
+        want = decode_actions(actions[i], obs[i]["poses"][0, -1],
+                              encoding=config.virtual_target_encoding)
         assert np.allclose(out["stiffness"][0], want["stiffness"], atol=0.05 * 4800)
         assert np.allclose(out["reference_pose"][0, :, :3], want["reference_pose"][:, :3],
                            atol=0.01)  # [m]; the waypoints span 10 cm
@@ -135,9 +136,11 @@ def test_checkpoint_round_trip_gives_identical_actions(tmp_path):
     assert record["code_version"]["package"]
 
 
-def test_dataset_samples_line_up_in_time(tmp_path):
+@pytest.mark.parametrize("encoding", VIRTUAL_TARGET_ENCODINGS)
+def test_dataset_samples_line_up_in_time(tmp_path, encoding):
     store = make_store(tmp_path / "d.zarr", task="wipe", episodes=2, duration=2.0)
-    config = tiny_config("acp", "wipe", train=tiny_config().train)
+    config = tiny_config("acp", "wipe", train=tiny_config().train,
+                         virtual_target_encoding=encoding)
     config.train.val_fraction = 0.5
     train, val, info = load_dataset(store, config, seed=0)
     assert len(info["train_episodes"]) == 1 and len(info["val_episodes"]) == 1
@@ -149,7 +152,8 @@ def test_dataset_samples_line_up_in_time(tmp_path):
     episode = train.episodes[0]
     arm = episode.arms[1]
     i_t = round(0.7 / 0.002)
-    decoded = decode_actions(item["action"][:, 19:], arm.pose[i_t])
+    decoded = decode_actions(item["action"][:, 19:], arm.pose[i_t],
+                             encoding=config.virtual_target_encoding)
     for j in range(1, 13):  # waypoint j at t + 0.1 j (the episode ends at 1.998 s)
         k = round((0.7 + 0.1 * j) / 0.002)
         assert np.allclose(decoded["reference_pose"][j - 1, :3], arm.pose[k, :3], atol=1e-5)

@@ -28,6 +28,7 @@ from acp_drake.tasks.wipe_teacher import (
     WipePlan,
     max_up_tilt,
     tool_rotation_facing,
+    untipping_press_force,
 )
 
 
@@ -195,3 +196,18 @@ def test_no_wipe_is_counted_before_the_sponge_touches_the_vase():
         "wipe: {scenario: train, camera: {enabled: false}}}"))
     summary = run(scenario=scenario, progress=False)
     assert summary["wipes"] == 0
+
+
+def test_the_teacher_presses_gently_where_its_push_would_tip_the_vase():
+    # 2 kg, foot radius 5 cm: the weight's restoring moment is 0.98 N m. A mark at 4 cm keeps
+    # the drawn 8 N (0.32 N m); at 20 cm the push is capped at TIP_MARGIN 0.98 / 0.2 = 2.45 N.
+    shape = VaseShape(0.25, (0.0556, 0.06, 0.065))
+    def dirty_at(z: float):
+        grid = make_grid(shape, (-0.2, 0.2), (z - 0.01, z + 0.01))
+        grid.dirty[:] = True
+        return grid
+    low = untipping_press_force(8.0, shape, dirty_at(0.04), 2.0, 0.05)
+    high = untipping_press_force(8.0, shape, dirty_at(0.20), 2.0, 0.05)
+    assert low == 8.0
+    assert high == pytest.approx(0.5 * 2.0 * 9.81 * 0.05 / 0.20, rel=0.05)
+    assert untipping_press_force(8.0, shape, dirty_at(0.20), 0.5, 0.05) == 2.0  # the floor

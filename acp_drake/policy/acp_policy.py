@@ -163,6 +163,6 @@ class ACPPolicy(nn.Module):
             self.train(was_training)
         poses = np.asarray(obs["poses"], dtype=float)
         per_arm = action.reshape(cfg.horizon, cfg.n_arms, cfg.action_dim_per_arm)
-        decoded = [decode_actions(per_arm[:, i], poses[i, -1], cfg.uniform_stiffness)
-                   for i in range(cfg.n_arms)]
+        decoded = [decode_actions(per_arm[:, i], poses[i, -1], cfg.uniform_stiffness,
+                                  cfg.virtual_target_encoding) for i in range(cfg.n_arms)]
         return {key: np.stack([d[key] for d in decoded]) for key in decoded[0]}

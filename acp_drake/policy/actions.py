@@ -9,8 +9,16 @@ executed with the virtual target at the reference and a uniform stiffness.
 * The 6-D rotation is the first two COLUMNS of the rotation matrix (the tool's x and y axes in
   the reference frame), `acp_drake.control.rotations.rotation_6d_from_matrix`; it is turned back
   into a rotation by Gram-Schmidt.
-* Actions are RELATIVE to the arm's pose when observed: T_rel = T_obs^-1 T, i.e. positions and
-  rotations in the observed tool frame (as in UMI and the authors' code).
+* The reference pose is RELATIVE to the arm's pose when observed: T_rel = T_obs^-1 T, i.e.
+  position and rotation in the observed tool frame (as in UMI and the authors' code).
+* The virtual target has three encodings (`VIRTUAL_TARGET_ENCODINGS`):
+  - "observed": relative to the observed pose, like the reference (the authors' code). Its
+    offset from the reference, a few mm, is then the difference of two features that each span
+    centimetres, so small errors in either are large errors in the force k |vt - ref|.
+  - "offset": relative to the waypoint's own reference pose, T_ref^-1 T_vt: the offset is its
+    own feature, normalised over its own (mm) range.
+  - "force": as "offset", but the position is the spring force k (vt - ref) in the reference
+    frame [N], so that the executed force does not depend on how well k and the offset pair.
 * Several arms are concatenated along the last axis, arm 0 first.
 
 Every function is vectorised over leading batch dimensions.
@@ -30,6 +38,7 @@ from acp_drake.control.rotations import (
 )
 
 __all__ = [
+    "VIRTUAL_TARGET_ENCODINGS",
     "absolute_pose",
     "action_rotation_mask",
     "decode_actions",
@@ -42,6 +51,12 @@ __all__ = [
     "relative_pose",
     "stiffness_matrices",
 ]
+
+
+VIRTUAL_TARGET_ENCODINGS = ("observed", "offset", "force")
+# Below this k [N/m] a "force" encoding is decoded as if k were this: the offset f / k stays
+# finite (the labels' k is at least a few hundred N/m).
+_FORCE_DECODE_MIN_K = 1.0
 
 
 def _split(pose: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -84,31 +99,52 @@ def absolute_pose(rel: ArrayLike, base: ArrayLike) -> NDArray[np.float64]:
     return _join(pb + np.einsum("...ij,...j->...i", Rb, p), Rb @ R)
 
 
+def _check_encoding(encoding: str) -> None:
+    if encoding not in VIRTUAL_TARGET_ENCODINGS:
+        raise ValueError(f"virtual-target encoding must be one of {VIRTUAL_TARGET_ENCODINGS}, "
+                         f"got {encoding!r}")
+
+
 def encode_actions(reference: ArrayLike, observed: ArrayLike, virtual: ArrayLike | None = None,
-                   k: ArrayLike | None = None) -> NDArray[np.float64]:
+                   k: ArrayLike | None = None, encoding: str = "observed",
+                   ) -> NDArray[np.float64]:
     """Action features (..., H, 19) from world reference (..., H, 7), virtual target (..., H, 7)
-    and k (..., H), relative to the observed pose (..., 7); (..., H, 9) without virtual/k."""
+    and k (..., H), the reference relative to the observed pose (..., 7) and the virtual target
+    by `encoding` (module doc); (..., H, 9) without virtual/k."""
+    _check_encoding(encoding)
     observed = np.asarray(observed, dtype=float)[..., None, :]
+    reference = np.asarray(reference, dtype=float)
     parts = [pose_to_9d(relative_pose(reference, observed))]
     if virtual is not None:
         if k is None:
             raise ValueError("k is needed with a virtual target")
-        parts += [pose_to_9d(relative_pose(virtual, observed)),
-                  np.asarray(k, dtype=float)[..., None]]
+        k = np.asarray(k, dtype=float)
+        base = observed if encoding == "observed" else reference
+        virtual_9d = pose_to_9d(relative_pose(virtual, base))
+        if encoding == "force":
+            virtual_9d[..., :3] *= k[..., None]
+        parts += [virtual_9d, k[..., None]]
     return np.concatenate(parts, axis=-1)
 
 
 def decode_actions(action: ArrayLike, observed: ArrayLike,
-                   uniform_stiffness: float | None = None) -> dict[str, NDArray[np.float64]]:
+                   uniform_stiffness: float | None = None, encoding: str = "observed",
+                   ) -> dict[str, NDArray[np.float64]]:
     """World `reference_pose` (..., H, 7), `virtual_target` (..., H, 7) and `stiffness` k
-    (..., H) from one arm's actions (..., H, 19), relative to `observed` (..., 7). Baseline
-    actions (..., H, 9) need `uniform_stiffness`: the virtual target is then the reference."""
+    (..., H) from one arm's actions (..., H, 19), relative to `observed` (..., 7), the virtual
+    target by `encoding`. Baseline actions (..., H, 9) need `uniform_stiffness`: the virtual
+    target is then the reference."""
+    _check_encoding(encoding)
     a = np.asarray(action, dtype=float)
     observed = np.asarray(observed, dtype=float)[..., None, :]
     reference = absolute_pose(pose_from_9d(a[..., :9]), observed)
     if a.shape[-1] == 19:
-        virtual = absolute_pose(pose_from_9d(a[..., 9:18]), observed)
         k = np.maximum(a[..., 18], 0.0)
+        virtual_9d = a[..., 9:18].copy()
+        if encoding == "force":
+            virtual_9d[..., :3] /= np.maximum(k, _FORCE_DECODE_MIN_K)[..., None]
+        base = observed if encoding == "observed" else reference
+        virtual = absolute_pose(pose_from_9d(virtual_9d), base)
     elif a.shape[-1] == 9:
         if uniform_stiffness is None:
             raise ValueError("reference-only actions need uniform_stiffness")

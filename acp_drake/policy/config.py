@@ -14,6 +14,7 @@ from pydrake.common.yaml import yaml_load_typed
 
 from acp_drake.errors import UserError
 from acp_drake.learning.spectrogram import SpectrogramConfig
+from acp_drake.policy.actions import VIRTUAL_TARGET_ENCODINGS
 
 VARIANTS = ("acp", "acp_conv", "stiff", "compliant")
 IMAGE_ENCODERS = ("resnet18_gn", "small_cnn", "clip_vit")
@@ -108,6 +109,11 @@ class PolicyConfig:
     # actions, which a small model on a small budget learns far sooner).
     prediction_type: str = "epsilon"
     k_high: float = 5000.0  # stiffness across the compliant direction [N/m]
+    # How an ACP action holds the virtual target (acp_drake.policy.actions): "observed"
+    # (relative to the observed pose, as the authors' code), "offset" (relative to the
+    # waypoint's reference pose) or "force" (the spring force k (vt - ref) in the reference
+    # frame). Checkpoints saved before this field existed are "observed".
+    virtual_target_encoding: str = "observed"
     train: TrainConfig = dc.field(default_factory=TrainConfig)
 
     @property
@@ -183,6 +189,8 @@ class PolicyConfig:
              "resnet_widths must be four positive widths"),
             (self.obs_dt > 0.0, "obs_dt must be > 0"),
             (self.fft_stem in ("imagenet", "small"), "fft_stem must be imagenet or small"),
+            (self.virtual_target_encoding in VIRTUAL_TARGET_ENCODINGS,
+             f"virtual_target_encoding must be one of {VIRTUAL_TARGET_ENCODINGS}"),
             (self.prediction_type in ("epsilon", "sample"), "prediction_type must be epsilon "
                                                            "or sample"),
             (0 < self.num_inference_steps <= self.num_train_timesteps,
@@ -199,6 +207,8 @@ class PolicyConfig:
 
 def config_from_dict(data: dict) -> PolicyConfig:
     """A PolicyConfig from `dataclasses.asdict` output (e.g. a checkpoint's record)."""
+    if "virtual_target_encoding" not in data:  # saved before the field: the original encoding
+        data = dict(data, virtual_target_encoding="observed")
     return yaml_load_typed(schema=PolicyConfig, data=yaml.safe_dump(data),
                            defaults=PolicyConfig())
 

@@ -180,7 +180,8 @@ class ACPDataset(torch.utils.data.Dataset):
                 observed = arm.pose[i_past[:, -1]]
                 labels = {}
                 if cfg.predicts_stiffness:
-                    labels = {"virtual": arm.virtual_target[i_future], "k": arm.stiffness[i_future]}
+                    labels = {"virtual": arm.virtual_target[i_future], "k": arm.stiffness[i_future],
+                              "encoding": cfg.virtual_target_encoding}
                 arm_actions.append(encode_actions(arm.pose[i_future], observed, **labels))
                 arm_poses.append(pose_features(arm.pose[i_past], cfg.absolute_pose_obs))
                 arm_end.append(np.rint((t - arm.wrench_origin) * cfg.spectrogram.sample_rate))

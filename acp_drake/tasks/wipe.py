@@ -35,6 +35,7 @@ MARK_SIZE_OF_SCENARIO = {"train": "random", "small_mark": "small", "large_mark":
 VASE_MODEL = "vase"
 # The vase's foot: a thin compliant disc under the base [m], [Pa].
 FOOT_THICKNESS, FOOT_PROTRUSION, FOOT_MODULUS = 0.004, 0.0005, 5e6
+FOOT_RADIUS_FRACTION = 0.9  # of the vase's base radius
 # The foot's tetrahedra [m]: at 0.01 its patch on the table was ~265 contact polygons, each a
 # contact-solver constraint; 0.03 gives ~90 with the same outcome (0.05 changed outcomes).
 FOOT_RESOLUTION = 0.03
@@ -94,6 +95,11 @@ def draw_scene(config: WipeTaskConfig, rng: np.random.Generator) -> WipeScene:
                      stroke_speed=float(rng.uniform(*config.stroke_speed)))
 
 
+def foot_radius(shape: VaseShape) -> float:
+    """The radius of the vase's foot [m]: the lever of the weight that keeps it standing."""
+    return FOOT_RADIUS_FRACTION * float(shape.radius(0.0))
+
+
 def vase_sdf_text(shape: VaseShape, obj_name: str, config: WipeTaskConfig) -> str:
     """A free rigid-hydroelastic vase: the closed mesh for visual and collision, mass
     properties of the solid of revolution, and a stiff compliant foot just below the base.
@@ -133,7 +139,7 @@ def vase_sdf_text(shape: VaseShape, obj_name: str, config: WipeTaskConfig) -> st
       </collision>
       <collision name="foot">
         <pose>0 0 {FOOT_THICKNESS / 2 - FOOT_PROTRUSION:.6f} 0 0 0</pose>
-        <geometry><cylinder><radius>{0.9 * float(shape.radius(0.0)):.6f}</radius>
+        <geometry><cylinder><radius>{foot_radius(shape):.6f}</radius>
           <length>{FOOT_THICKNESS}</length></cylinder></geometry>
         <drake:proximity_properties>
           <drake:compliant_hydroelastic/>

@@ -34,8 +34,14 @@ from acp_drake.tasks.vase import (
     largest_remaining_patch_bbox_cm,
     remaining_area_cm2,
 )
-from acp_drake.tasks.wipe import VASE_MODEL, WipeScene, draw_scene
-from acp_drake.tasks.wipe_teacher import HoldPlan, VaseSurface, WipePlan, tool_rotation_facing
+from acp_drake.tasks.wipe import VASE_MODEL, WipeScene, draw_scene, foot_radius
+from acp_drake.tasks.wipe_teacher import (
+    HoldPlan,
+    VaseSurface,
+    WipePlan,
+    tool_rotation_facing,
+    untipping_press_force,
+)
 
 WIPER, HOLDER = 0, 1
 OUTCOME_PERIOD = 0.1  # a policy episode's success is checked at 10 Hz [s]
@@ -198,7 +204,9 @@ def _add_teacher(builder, scene: WipeScene, station: Station, surface: VaseSurfa
     plant = station.plant
     yaw = scene.X_WV.rotation().ToRollPitchYaw().yaw_angle()
     plans = [
-        WipePlan(surface, scene.mark, force=scene.press_force, speed=scene.stroke_speed,
+        WipePlan(surface, scene.mark, force=untipping_press_force(
+                     scene.press_force, scene.shape, scene.mark, cfg.vase_mass,
+                     foot_radius(scene.shape)), speed=scene.stroke_speed,
                  max_strokes=cfg.max_strokes, start_time=1.5, on_force=cfg.contact_on_force,
                  off_force=cfg.contact_off_force,
                  home=station.arms[WIPER].X_WT0.translation()),

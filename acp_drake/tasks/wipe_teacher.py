@@ -33,6 +33,22 @@ WRIST_CLEARANCE = 0.065  # the wrist axis' least height above the table [m]
 # arm stretches towards its elbow singularity (a vase turning under the sponge drags it there).
 MAX_FACING_ANGLE = math.radians(70.0)
 CLEAN_HALF_BAND = 0.022  # half the height a stroke reliably cleans (the sponge's pressed middle)
+# A hand wiping a tall, narrow-footed vase presses gently: the push times the mark's height
+# stays below this share of the weight times the foot's radius (the moment that keeps the vase
+# standing), and at least MIN_PRESS_FORCE [N]. Seen in collection: the drawn push tipped vases
+# over where it exceeded about 0.6 of that moment.
+TIP_MARGIN, MIN_PRESS_FORCE = 0.5, 2.0
+GRAVITY = 9.81
+
+
+def untipping_press_force(drawn: float, shape: VaseShape, mark: MarkGrid, mass: float,
+                          foot_radius: float) -> float:
+    """The drawn pressing force [N], eased off where its tipping moment about the vase's foot
+    (at the mark's area-weighted height) would exceed TIP_MARGIN of the weight's."""
+    area = (mark.dirty * mark.area).sum(axis=1)
+    z = float(area @ mark.z / area.sum()) if area.sum() > 0.0 else 0.5 * shape.height
+    cap = TIP_MARGIN * mass * GRAVITY * foot_radius / max(z, 1e-3)
+    return float(min(drawn, max(cap, MIN_PRESS_FORCE)))
 
 
 def max_up_tilt(height: float) -> float:
