@@ -22,7 +22,7 @@ import zarr
 
 from acp_drake.config import default_scenario_file, load_scenario
 from acp_drake.tasks.wipe import draw_scene, foot_radius
-from acp_drake.tasks.wipe_teacher import GRAVITY, TIP_MARGIN, untipping_press_force
+from acp_drake.tasks.wipe_teacher import TIP_MARGIN, tipping_ratio, untipping_press_force
 
 BINS = (0.0, 0.5, 0.6, 0.8, 1.0, np.inf)
 
@@ -31,12 +31,9 @@ def pushes(config, seed: int) -> tuple[float, float, float]:
     """(tipping ratio of the drawn push, drawn push [N], today's teacher's push [N]) for the
     scene of `seed`."""
     scene = draw_scene(config, np.random.default_rng(seed))
-    mark, foot = scene.mark, foot_radius(scene.shape)
-    area = (mark.dirty * mark.area).sum(axis=1)
-    z = float(area @ mark.z / area.sum())
-    ratio = scene.press_force * z / (config.vase_mass * GRAVITY * foot)
-    used = untipping_press_force(scene.press_force, scene.shape, mark, config.vase_mass, foot)
-    return ratio, scene.press_force, used
+    args = (scene.shape, scene.mark, config.vase_mass, foot_radius(scene.shape))
+    return (tipping_ratio(scene.press_force, *args), scene.press_force,
+            untipping_press_force(scene.press_force, *args))
 
 
 def main() -> None:

@@ -41,13 +41,23 @@ TIP_MARGIN, MIN_PRESS_FORCE = 0.5, 2.0
 GRAVITY = 9.81
 
 
+def mark_height(shape: VaseShape, mark: MarkGrid) -> float:
+    """The dirty cells' area-weighted height [m, vase frame] (mid height if clean)."""
+    area = (mark.dirty * mark.area).sum(axis=1)
+    return float(area @ mark.z / area.sum()) if area.sum() > 0.0 else 0.5 * shape.height
+
+
+def tipping_ratio(push: float, shape: VaseShape, mark: MarkGrid, mass: float,
+                  foot_radius: float) -> float:
+    """A push at the mark's height: its moment about the foot's edge over the weight's."""
+    return push * max(mark_height(shape, mark), 1e-3) / (mass * GRAVITY * foot_radius)
+
+
 def untipping_press_force(drawn: float, shape: VaseShape, mark: MarkGrid, mass: float,
                           foot_radius: float) -> float:
-    """The drawn pressing force [N], eased off where its tipping moment about the vase's foot
-    (at the mark's area-weighted height) would exceed TIP_MARGIN of the weight's."""
-    area = (mark.dirty * mark.area).sum(axis=1)
-    z = float(area @ mark.z / area.sum()) if area.sum() > 0.0 else 0.5 * shape.height
-    cap = TIP_MARGIN * mass * GRAVITY * foot_radius / max(z, 1e-3)
+    """The drawn pressing force [N], eased off where its tipping ratio would exceed TIP_MARGIN
+    (never below MIN_PRESS_FORCE)."""
+    cap = TIP_MARGIN * mass * GRAVITY * foot_radius / max(mark_height(shape, mark), 1e-3)
     return float(min(drawn, max(cap, MIN_PRESS_FORCE)))
 
 
