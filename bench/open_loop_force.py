@@ -20,25 +20,33 @@ import argparse
 import numpy as np
 import torch
 
+from acp_drake.policy.actions import decode_actions
 from acp_drake.policy.checkpoint import load_policy
 from acp_drake.policy.dataset import load_dataset
 
 STIFF = 4000.0  # a waypoint labelled above this stiffness [N/m] is "stiff"
+IDENTITY = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+
+
+def _decoded(actions: np.ndarray, arm: int, encoding: str) -> dict[str, np.ndarray]:
+    """One arm's ACP actions (..., H, 19 arms) decoded from an identity observed pose: the
+    distance between reference and virtual target does not depend on the frame."""
+    a = actions[..., 19 * arm:19 * (arm + 1)].astype(float)
+    return decode_actions(a, np.broadcast_to(IDENTITY, a.shape[:-2] + (7,)), encoding=encoding)
 
 
 def offset(actions: np.ndarray, arm: int, encoding: str) -> np.ndarray:
-    """|virtual - reference| [m] per waypoint of one arm's ACP actions (..., H, 19 arms),
-    whose virtual target is encoded by `encoding` (acp_drake.policy.actions)."""
-    a = actions[..., 19 * arm:19 * (arm + 1)]
-    if encoding == "observed":  # both relative to the observed pose
-        return np.linalg.norm(a[..., 9:12] - a[..., 0:3], axis=-1)
-    d = np.linalg.norm(a[..., 9:12], axis=-1)  # in the reference frame
-    return d / np.maximum(a[..., 18], 1.0) if encoding == "force" else d
+    """|virtual - reference| [m] per waypoint of one arm's ACP actions, whose virtual target is
+    encoded by `encoding`."""
+    d = _decoded(actions, arm, encoding)
+    return np.linalg.norm(d["virtual_target"][..., :3] - d["reference_pose"][..., :3], axis=-1)
 
 
 def implied_force(actions: np.ndarray, arm: int, encoding: str) -> np.ndarray:
     """k |virtual - reference| [N] per waypoint of one arm's ACP actions."""
-    return np.maximum(actions[..., 19 * arm + 18], 0.0) * offset(actions, arm, encoding)
+    d = _decoded(actions, arm, encoding)
+    return d["stiffness"] * np.linalg.norm(d["virtual_target"][..., :3]
+                                           - d["reference_pose"][..., :3], axis=-1)
 
 
 def contact_onsets(dataset, arm: int, limit: int) -> np.ndarray:

@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from acp_drake.control.hand import HandTarget, reach
+from acp_drake.control.wrench import STANDARD_GRAVITY_W
 from acp_drake.tasks.vase import MarkGrid, VaseShape, is_clean_enough, mark_bounding_box
 
 STANDOFF = 0.06  # pre-contact distance from the surface [m]
@@ -38,7 +39,7 @@ CLEAN_HALF_BAND = 0.022  # half the height a stroke reliably cleans (the sponge'
 # standing), and at least MIN_PRESS_FORCE [N]. Seen in collection: the drawn push tipped vases
 # over where it exceeded about 0.6 of that moment.
 TIP_MARGIN, MIN_PRESS_FORCE = 0.5, 2.0
-GRAVITY = 9.81
+GRAVITY = float(-STANDARD_GRAVITY_W[2])  # [m/s^2]
 
 
 def mark_height(shape: VaseShape, mark: MarkGrid) -> float:
