@@ -184,6 +184,10 @@ class WipeTaskConfig:
     # The teacher: pressing force range [N] and stroke speed range [m/s] (drawn per episode).
     press_force: list[float] = dc.field(default_factory=lambda: [3.0, 8.0])
     hold_force: float = 6.0
+    # The wiping hand leaves its start pose this long after the episode starts [s]. A wait
+    # at the start taught the policy to stay there: its observations do not change while it
+    # waits, so nothing tells the policy when to go.
+    wiper_start_time: float = 0.0
     stroke_speed: list[float] = dc.field(default_factory=lambda: [0.03, 0.06])
     max_strokes: int = 5
     # Your own vase: a surface of revolution of this height [m] through these radii [m] at
@@ -318,6 +322,9 @@ class Scenario:
         if self.wipe.scenario not in WIPE_SCENARIOS:
             raise UserError(f"unknown wipe scenario {self.wipe.scenario!r} (choose from "
                             f"{', '.join(WIPE_SCENARIOS)})")
+        if self.wipe.wiper_start_time < 0:
+            raise UserError(f"wipe.wiper_start_time must not be negative, got "
+                            f"{self.wipe.wiper_start_time}")
         if self.flip.scenario not in FLIP_SCENARIOS:
             raise UserError(f"unknown flip scenario {self.flip.scenario!r} (choose from "
                             f"{', '.join(FLIP_SCENARIOS)})")

@@ -60,3 +60,32 @@ def test_only_a_baseline_ships_as_another_variant(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "cannot be shipped as compliant" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "out.pt").exists()
+
+
+def test_execution_settings_are_written_into_the_exported_config(tmp_path):
+    source, exported = tmp_path / "policy.pt", tmp_path / "force.pt"
+    save_checkpoint(source, ACPPolicy(tiny_config("acp", "flip")), final=True)
+    main([str(source), str(exported), "--execution_text",
+          "{waypoint_interpolation: force, crossfade_steps: 2}"])
+    loaded = load_policy(exported)
+    assert loaded.config.waypoint_interpolation == "force"
+    assert loaded.config.crossfade_steps == 2
+    assert load_policy(source).config.waypoint_interpolation == "pose"  # the source unchanged
+
+
+@pytest.mark.parametrize("text,message", [
+    ("{horizon: 8}", "horizon cannot be changed after training"),
+    ("{crossfade_steps: 99}", "crossfade_steps must be in"),
+    ("{waypoint_interpolation: cubic}", "waypoint_interpolation must be"),
+    ("[1", "is not YAML"),
+    ("3", "must be a mapping"),
+])
+def test_bad_execution_settings_are_one_line_errors(tmp_path, capsys, text, message):
+    source = tmp_path / "policy.pt"
+    save_checkpoint(source, ACPPolicy(tiny_config("acp", "flip")), final=True)
+    with pytest.raises(SystemExit) as exit_info:
+        main([str(source), str(tmp_path / "out.pt"), "--execution_text", text])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "out.pt").exists()

@@ -148,6 +148,55 @@ def test_continuous_at_every_replan_and_waypoints_on_the_tick():
     assert np.allclose(on_tick, [0.5 + SPEED * 0.9 + 0.02, 0.5 + SPEED * 0.9 + 0.03])
 
 
+class AlternatingPolicy(FakePolicy):
+    """As FakePolicy, but k is 200 N/m in the odd plans and 2000 N/m in the even ones, and the
+    virtual target 3 cm (odd) or 2 mm (even) below the reference."""
+
+    def predict_action(self, obs: dict) -> dict:
+        plan = super().predict_action(obs)
+        odd = len(self.observations) % 2 == 1
+        plan["stiffness"][:] = 200.0 if odd else 2000.0
+        plan["virtual_target"][..., 2] = plan["reference_pose"][..., 2] - (0.03 if odd else 0.002)
+        return plan
+
+
+def test_pose_interpolation_holds_k_and_spikes_the_force_at_a_switch():
+    system = PolicySystem(AlternatingPolicy(), arm_names=["arm"], execute_steps=5,
+                          image_size=(32, 32), tick_offset=0.0)
+    simulator, _, _ = build(system, 6 * 30 * 17)
+    outputs(system, simulator, 0.45)
+    out = outputs(system, simulator, 0.55)  # half-way to the new plan's first waypoint
+    assert out["stiffness_k"][0] == 2000.0
+    force = 2000.0 * (out["reference_pose"][2] - out["virtual_target"][2])
+    assert force == pytest.approx(2000.0 * 0.5 * (0.03 + 0.002))  # 32 N, both waypoints <= 6 N
+
+
+def test_crossfade_and_force_interpolation_keep_k_and_force_between_the_plans():
+    system = PolicySystem(AlternatingPolicy(), arm_names=["arm"], execute_steps=5,
+                          crossfade_steps=3, waypoint_interpolation="force",
+                          image_size=(32, 32), tick_offset=0.0)
+    simulator, _, _ = build(system, 6 * 30 * 17)
+    assert outputs(system, simulator, 0.45)["stiffness_k"][0] == pytest.approx(200.0)
+    ks, forces = [], []
+    times = np.round(np.arange(0.51, 1.0, 0.01), 3)  # to the new plan's waypoint 5
+    for t in times:
+        out = outputs(system, simulator, t)
+        assert out["plans"] == 2
+        ks.append(out["stiffness_k"][0])
+        forces.append(ks[-1] * (out["reference_pose"][2] - out["virtual_target"][2]))
+    on_waypoints = np.array(ks)[np.isin(times, [0.6, 0.7, 0.8, 0.9])]  # waypoints 1..4
+    w = np.array([0.25, 0.5, 0.75, 1.0])
+    assert np.allclose(on_waypoints, np.exp((1 - w) * np.log(200.0) + w * np.log(2000.0)))
+    assert ks[-1] == pytest.approx(2000.0)  # the new plan's own from waypoint 4 on
+    assert np.all(np.diff(ks) >= -1e-9)  # k rises steadily, never steps
+    # The force goes from 6 N to 4 N and never leaves that range.
+    assert max(forces) < 6.0 + 1e-6 and min(forces) > 4.0 - 1e-6
+    with pytest.raises(ValueError, match="crossfade_steps"):
+        PolicySystem(FakePolicy(), arm_names=["arm"], crossfade_steps=17)
+    with pytest.raises(ValueError, match="waypoint_interpolation"):
+        PolicySystem(FakePolicy(), arm_names=["arm"], waypoint_interpolation="cubic")
+
+
 @pytest.mark.parametrize("variant,k", [("stiff", 5000.0), ("compliant", 500.0), ("acp", None)])
 def test_trained_policy_instance_in_the_diagram_and_baseline_stiffness(variant, k):
     config = tiny_config(variant, "flip")

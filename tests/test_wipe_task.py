@@ -188,12 +188,33 @@ def test_stroke_stays_within_the_arms_comfortable_side_of_the_vase():
                                                     -math.pi / 2 + MAX_FACING_ANGLE])
 
 
+def test_the_wiping_hand_sets_off_at_its_start_time():
+    # By default at once: a wait at the start, which the policy cannot see the end of, taught
+    # it to stay at home.
+    shape = VaseShape(height=0.22, radii=(0.07, 0.07, 0.07))
+    grid = make_grid(shape, (-math.pi / 2 - 0.3, -math.pi / 2 + 0.3), (0.06, 0.14))
+    grid.dirty[:] = True
+    home = np.array([0.0, -0.3, 0.1])
+    obs = SimpleNamespace(time=0.002, X_WT=RigidTransform(home), contact_force_W=np.zeros(3),
+                          task_info=grid.dirty.ravel().astype(float),
+                          body_poses=[RigidTransform()])
+    for start, phase in ((0.0, WipePlan.APPROACH), (1.5, WipePlan.WAIT)):
+        plan = WipePlan(VaseSurface(shape, 0), grid, force=5.0, speed=0.04, max_strokes=5,
+                        start_time=start, on_force=0.8, off_force=0.3, home=home)
+        state, _ = plan.step(plan.initial_state(), obs)
+        assert state[0] == phase
+    assert load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml").wipe.wiper_start_time == 0
+    with pytest.raises(UserError, match="wiper_start_time must not be negative"):
+        load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml",
+                      scenario_text="{wipe: {wiper_start_time: -1}}")
+
+
 def test_no_wipe_is_counted_before_the_sponge_touches_the_vase():
-    # The wiping hand starts at 1.5 s; before that the sensor reads only the tool settling,
+    # With the wiping hand held back until 1.5 s, the sensor reads only the tool settling,
     # which once counted as a stroke (seed 1005) although the sponge was in free air.
     scenario = load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml", scenario_text=(
         "{policy: teacher, random_seed: 1005, simulation_duration: 1.4, "
-        "wipe: {scenario: train, camera: {enabled: false}}}"))
+        "wipe: {scenario: train, wiper_start_time: 1.5, camera: {enabled: false}}}"))
     summary = run(scenario=scenario, progress=False)
     assert summary["wipes"] == 0
 

@@ -102,13 +102,15 @@ BASELINES = tuple(BASELINE_STIFFNESS)
 
 
 def export_for_inference(source: str | Path, destination: str | Path,
-                         as_variant: str | None = None) -> dict:
+                         as_variant: str | None = None, execution: dict | None = None) -> dict:
     """A final checkpoint reduced to what inference needs, for shipping: its inference
     weights in float16 (half the bytes; loading casts them back to float32), the configuration,
     normaliser, training history, dataset record (the store by file name) and code version.
     The raw weights and the random state are dropped. `as_variant` ships a baseline as the
     other baseline (stiff as compliant or back), whose training is the same; the record keeps
-    `trained_as`. Written atomically; returns the exported record."""
+    `trained_as`. `execution` overrides execution settings (PolicyConfig's
+    `EXECUTION_FIELDS`) in the exported config. Written atomically; returns the exported
+    record."""
     record = load_checkpoint(source)
     if record.get("model") is None:
         raise UserError(f"{source}: not a final checkpoint (train's DIR/policy.pt is one)")
@@ -122,6 +124,14 @@ def export_for_inference(source: str | Path, destination: str | Path,
             raise UserError(f"{source}: a {trained} policy cannot be shipped as {as_variant} "
                             f"(only the baselines, {' and '.join(BASELINES)}, share a network)")
         exported["config"] = dict(exported["config"], variant=as_variant)
+    if execution:
+        config = dict(exported["config"], **execution)
+        try:
+            config_from_dict(config).validate()
+        except (UserError, RuntimeError, ValueError, TypeError) as exc:
+            raise UserError(f"bad execution settings {execution}: "
+                            f"{str(exc).strip().splitlines()[0]}") from None
+        exported["config"] = config
     # The store is named by its file name alone: its path is the training machine's. Its
     # fingerprint, episode split and seeds stay.
     exported["dataset"] = dict(exported["dataset"])

@@ -15,6 +15,7 @@ from pydrake.common.yaml import yaml_load_typed
 from acp_drake.errors import UserError
 from acp_drake.learning.spectrogram import SpectrogramConfig
 from acp_drake.policy.actions import VIRTUAL_TARGET_ENCODINGS
+from acp_drake.policy.interpolation import WAYPOINT_INTERPOLATIONS
 
 VARIANTS = ("acp", "acp_conv", "stiff", "compliant")
 IMAGE_ENCODERS = ("resnet18_gn", "small_cnn", "clip_vit")
@@ -22,6 +23,9 @@ FORCE_ENCODERS = ("fft", "conv", "none")
 TASK_ARMS = {"wipe": 2, "flip": 1}
 # Uniform stiffness of the baselines [N/m]: they predict reference poses only.
 BASELINE_STIFFNESS = {"stiff": 5000.0, "compliant": 500.0}
+# How a trained network's plans are executed: these can change after training.
+EXECUTION_FIELDS = ("execute_steps", "num_inference_steps", "waypoint_interpolation",
+                    "crossfade_steps")
 
 
 @dc.dataclass
@@ -77,6 +81,12 @@ class PolicyConfig:
     n_cameras: int = 2  # one wrist camera per arm
     horizon: int = 16  # predicted waypoints, `obs_dt` apart (halved by each U-Net level)
     execute_steps: int = 8  # waypoints executed before re-planning (receding horizon)
+    # Between waypoints (acp_drake.policy.interpolation): "pose" interpolates the reference
+    # pose and the virtual target and holds k, as the authors' code does; "force" interpolates
+    # k and the spring force k (virtual - reference), which then never exceeds the waypoints'.
+    waypoint_interpolation: str = "pose"
+    # Waypoints over which a new plan is cross-faded from the one it replaces (0: at once).
+    crossfade_steps: int = 0
     obs_dt: float = 0.1  # observation and waypoint spacing [s] (10 Hz)
     n_obs_images: int = 2  # frames at t and t - obs_dt
     n_obs_poses: int = 3  # poses at t, t - obs_dt, t - 2 obs_dt
@@ -177,6 +187,9 @@ class PolicyConfig:
             (self.horizon > 0 and self.horizon % 2 ** (len(self.unet.down_dims) - 1) == 0,
              "horizon must be a positive multiple of 2^(levels of the U-Net - 1)"),
             (0 < self.execute_steps <= self.horizon, "execute_steps must be in [1, horizon]"),
+            (0 <= self.crossfade_steps <= self.horizon, "crossfade_steps must be in [0, horizon]"),
+            (self.waypoint_interpolation in WAYPOINT_INTERPOLATIONS,
+             f"waypoint_interpolation must be one of {WAYPOINT_INTERPOLATIONS}"),
             (self.n_arms > 0 and self.n_cameras >= 0, "n_arms must be > 0, n_cameras >= 0"),
             (self.n_obs_images >= 1 and self.n_obs_poses >= 1, "need at least one image and "
                                                                "one pose of history"),

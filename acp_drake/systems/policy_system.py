@@ -6,10 +6,14 @@ that it sees the frame captured at this tick rather than the previous one; befor
 tick it holds the initial pose) it appends the newest image, pose and force encoding to its
 observation history. Every `execute_steps` ticks it asks the policy for a new plan of `horizon`
 waypoints, `period` apart, starting from the waypoint the previous plan had just reached, so the
-commands stay continuous. Between ticks the outputs are evaluated from the time: reference pose
-and virtual target interpolated (position linearly, orientation by slerp) from the last waypoint
-to the next, read by the 500 Hz controller at its own rate; the stiffness k of the waypoint being
-approached is held. The outputs are what `ComplianceDecoder` takes (REFERENCE.md section 2).
+commands stay continuous; with `crossfade_steps` > 0 the new plan's first waypoints are also
+cross-faded from the old plan's. Between ticks the outputs are evaluated from the time, read by
+the 500 Hz controller at its own rate, by `waypoint_interpolation` (acp_drake.policy.
+interpolation): "pose" (the authors') interpolates the reference pose and the virtual target
+(position linearly, orientation by slerp) from the last waypoint to the next and holds the k of
+the waypoint being approached; "force" interpolates the reference pose, k geometrically and the
+spring force k (virtual - reference) linearly, so that the commanded force stays between the
+two waypoints'. The outputs are what `ComplianceDecoder` takes (REFERENCE.md section 2).
 """
 
 from __future__ import annotations
@@ -22,7 +26,12 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
 from pydrake.systems.sensors import ImageRgba8U
 
-from acp_drake.policy.interpolation import interpolate_pose
+from acp_drake.policy.interpolation import (
+    WAYPOINT_INTERPOLATIONS,
+    crossfade_weights,
+    interpolate_compliant,
+    interpolate_pose,
+)
 
 FORCE_INPUTS = ("spectrogram", "wrench_buffer", "none")
 _IDENTITY_POSE = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
@@ -64,7 +73,8 @@ class PolicySystem(LeafSystem):
 
     def __init__(self, policy, *, arm_names: Sequence[str],
                  camera_names: Sequence[str] | None = None, force_input: str = "spectrogram",
-                 horizon: int = 16, execute_steps: int = 8, period: float = 0.1,
+                 horizon: int = 16, execute_steps: int = 8, crossfade_steps: int = 0,
+                 waypoint_interpolation: str = "pose", period: float = 0.1,
                  n_obs_images: int = 2, n_obs_poses: int = 3,
                  image_size: Sequence[int] = (96, 96),
                  force_shape: Sequence[int] = (6, 30, 17), wrench_buffer_size: int = 1000,
@@ -76,6 +86,12 @@ class PolicySystem(LeafSystem):
         if not 0 < execute_steps <= horizon:
             raise ValueError(f"execute_steps must be in [1, horizon={horizon}], got "
                              f"{execute_steps}")
+        if not 0 <= crossfade_steps <= horizon:
+            raise ValueError(f"crossfade_steps must be in [0, horizon={horizon}], got "
+                             f"{crossfade_steps}")
+        if waypoint_interpolation not in WAYPOINT_INTERPOLATIONS:
+            raise ValueError(f"waypoint_interpolation must be one of {WAYPOINT_INTERPOLATIONS}, "
+                             f"got {waypoint_interpolation!r}")
         self._policy = policy
         # With a seed, a policy that has `reseed(seed)` is reseeded at every initialisation,
         # so that the same episode seed gives the same plans.
@@ -87,6 +103,7 @@ class PolicySystem(LeafSystem):
         self.camera_names = list(self.arm_names if camera_names is None else camera_names)
         self.force_input = force_input
         self.horizon, self.execute_steps, self.period = horizon, execute_steps, period
+        self.crossfade_steps, self.waypoint_interpolation = crossfade_steps, waypoint_interpolation
         self.k_high = k_high
         # The ComplianceDecoder's k_high for this policy (a baseline's uniform stiffness).
         self.decoder_k_high = k_high if decoder_k_high is None else decoder_k_high
@@ -131,7 +148,9 @@ class PolicySystem(LeafSystem):
         return cls(policy, arm_names=arm_names,
                    camera_names=camera_names or list(arm_names)[:cfg.n_cameras],
                    force_input=force[cfg.force_encoder], horizon=cfg.horizon,
-                   execute_steps=execute_steps or cfg.execute_steps, period=cfg.obs_dt,
+                   execute_steps=execute_steps or cfg.execute_steps,
+                   crossfade_steps=cfg.crossfade_steps,
+                   waypoint_interpolation=cfg.waypoint_interpolation, period=cfg.obs_dt,
                    n_obs_images=cfg.n_obs_images, n_obs_poses=cfg.n_obs_poses,
                    image_size=cfg.image_size, k_high=cfg.k_high,
                    decoder_k_high=cfg.decoder_k_high, tick_offset=tick_offset, seed=seed)
@@ -192,10 +211,27 @@ class PolicySystem(LeafSystem):
                              f"{virt.shape}, stiffness {k.shape}; expected ({n_arms}, H, 7), "
                              f"({n_arms}, H, 7), ({n_arms}, H) with H >= {self.execute_steps}")
         start_ref, start_virt, start_k = self._command(old, t)
+        if self.crossfade_steps > 0 and old.plans > 0:
+            ref, virt, k = self._crossfade(old, t, ref, virt, k)
         return dc.replace(new, plans=old.plans + 1, plan_time=t, ticks_in_plan=0,
                           reference=np.concatenate([start_ref[:, None], ref], axis=1),
                           virtual=np.concatenate([start_virt[:, None], virt], axis=1),
                           stiffness=np.concatenate([start_k[:, None], k], axis=1))
+
+    def _crossfade(self, old: _Memory, t: float, ref: np.ndarray, virt: np.ndarray,
+                   k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The new plan with its first `crossfade_steps` waypoints cross-faded from the old
+        plan's commands at the same times (held at its last waypoint past its end)."""
+        m = min(self.crossfade_steps, ref.shape[1])
+        # Just before waypoint j's time: the old plan's pose there and the k it holds on the
+        # way to it, as the new plan's k[j] is held on the way to waypoint j.
+        old_cmds = [self._command(old, t + (j - 1e-6) * self.period) for j in range(1, m + 1)]
+        old_ref, old_virt, old_k = (np.stack([c[i] for c in old_cmds], axis=1) for i in range(3))
+        w = crossfade_weights(self.crossfade_steps, m)
+        ref, virt, k = ref.copy(), virt.copy(), k.copy()
+        ref[:, :m], virt[:, :m], k[:, :m] = interpolate_compliant(
+            old_ref, old_virt, old_k, ref[:, :m], virt[:, :m], k[:, :m], w)
+        return ref, virt, k
 
     # -- outputs, evaluated from the time -------------------------------------------------
 
@@ -205,6 +241,11 @@ class PolicySystem(LeafSystem):
         last = memory.reference.shape[1] - 1
         j = int(np.clip(np.floor(s + 1e-9) + 1, 1, last))  # the waypoint being approached
         alpha = float(np.clip(s - (j - 1), 0.0, 1.0))
+        if self.waypoint_interpolation == "force":
+            return interpolate_compliant(memory.reference[:, j - 1], memory.virtual[:, j - 1],
+                                         memory.stiffness[:, j - 1], memory.reference[:, j],
+                                         memory.virtual[:, j], memory.stiffness[:, j],
+                                         np.full(len(self.arm_names), alpha))
         ref = interpolate_pose(memory.reference[:, j - 1], memory.reference[:, j], alpha)
         virt = interpolate_pose(memory.virtual[:, j - 1], memory.virtual[:, j], alpha)
         return ref, virt, memory.stiffness[:, j]

@@ -207,7 +207,8 @@ def _add_teacher(builder, scene: WipeScene, station: Station, surface: VaseSurfa
         WipePlan(surface, scene.mark, force=untipping_press_force(
                      scene.press_force, scene.shape, scene.mark, cfg.vase_mass,
                      foot_radius(scene.shape)), speed=scene.stroke_speed,
-                 max_strokes=cfg.max_strokes, start_time=1.5, on_force=cfg.contact_on_force,
+                 max_strokes=cfg.max_strokes, start_time=cfg.wiper_start_time,
+                 on_force=cfg.contact_on_force,
                  off_force=cfg.contact_off_force,
                  home=station.arms[WIPER].X_WT0.translation()),
         HoldPlan(surface, theta=math.pi / 2 - yaw, z=0.45 * scene.shape.height,
