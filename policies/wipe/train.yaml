@@ -1,6 +1,7 @@
 # PolicyConfig overrides of the shipped vase-wiping policies (all four variants), the same as
-# the flipping policies': on 151 two-arm demonstrations, three variants training at once on a
-# 2-core CPU took 47 min (about 72 samples/s each):
+# the flipping policies' but for 15 epochs and the execution settings below: on 200 two-arm
+# demonstrations, three variants training at once on a 2-core CPU took 39 min (63-65
+# samples/s each):
 #   python -m acp_drake.train --task wipe --data data/wipe.zarr --variant V \
 #       --config policies/wipe/train.yaml --out runs/wipe_V
 # (stiff and compliant are one network: `python -m acp_drake.export runs/wipe_stiff/policy.pt
@@ -14,8 +15,14 @@ encoder_input_size: [64, 64]
 resnet_widths: [16, 32, 64, 128]
 d_model: 128
 prediction_type: sample
+# Executed with the spring force and k interpolated between waypoints, and each new plan
+# cross-faded from the last over 3 waypoints (README "In the diagram"): the authors' execution
+# (poses interpolated, k held, plans switched at once) commanded force spikes of several times
+# both waypoints' forces wherever k rose.
+waypoint_interpolation: force
+crossfade_steps: 3
 train:
-  epochs: 20
+  epochs: 15  # 4395 steps; the validation loss is flat from epoch 9
   batch_size: 32
   warmup_steps: 200
   checkpoint_every: 5
