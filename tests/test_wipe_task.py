@@ -69,8 +69,8 @@ def test_object_push_starts_on_its_trigger_and_lasts_its_duration():
 
 def test_wrist_camera_sees_the_mark_and_sees_it_vanish_when_wiped():
     scenario = load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml", scenario_text=(
-        "{policy: teacher, random_seed: 3, "
-        "wipe: {scenario: large_mark, camera: {size: [96, 96]}}}"))
+        "{policy: teacher, random_seed: 3, "  # the wiping hand held at its start, facing the mark
+        "wipe: {scenario: large_mark, wiper_start_time: 1.0, camera: {size: [96, 96]}}}"))
     with tempfile.TemporaryDirectory() as workdir:
         diagram, episode = build_teacher_diagram(scenario, Path(workdir))
         simulator = Simulator(diagram)
