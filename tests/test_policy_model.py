@@ -125,12 +125,49 @@ def test_fusion_and_unet_shapes():
     assert out.shape == (2, 16, 38)
 
 
+def test_spatial_softmax_finds_where_a_feature_is():
+    from acp_drake.policy.model.spatial_softmax import SpatialSoftmax
+
+    pool = SpatialSoftmax(4, keypoints=2)
+    with torch.no_grad():  # keypoint 0 follows channel 0, keypoint 1 channel 1, sharply
+        pool.keypoints.weight.zero_()
+        pool.keypoints.bias.zero_()
+        pool.keypoints.weight[0, 0] = pool.keypoints.weight[1, 1] = 50.0
+    features = torch.zeros(1, 4, 9, 9)
+    features[0, 0, 0, 8] = 1.0  # top right
+    features[0, 1, 6, 2] = 1.0  # row 6 (0.5), column 2 (-0.5)
+    rows_cols = pool(features).view(2, 2)
+    assert torch.allclose(rows_cols, torch.tensor([[-1.0, 1.0], [0.5, -0.5]]), atol=1e-3)
+    # An average pool sees the same two features anywhere; the keypoints move with them.
+    moved = torch.roll(features, shifts=(1, -1), dims=(2, 3))
+    assert not torch.allclose(pool(moved), pool(features), atol=0.1)
+    assert torch.allclose(moved.mean(dim=(-2, -1)), features.mean(dim=(-2, -1)))
+
+
+@pytest.mark.parametrize("encoder", ["small_cnn", "resnet18_gn"])
+def test_image_encoder_with_spatial_softmax(encoder):
+    config = tiny_config("acp", "wipe", image_encoder=encoder, image_pool="spatial_softmax",
+                         spatial_keypoints=8)
+    image = ImageEncoder(config)
+    assert image.pool is not None and image.proj.in_features == 16
+    frames = torch.randint(0, 256, (2, 2, 3, 32, 32), dtype=torch.uint8)
+    assert image(frames).shape == (2, 2, config.d_model)
+    assert ImageEncoder(tiny_config("acp", "wipe", image_encoder=encoder)).pool is None
+    if encoder == "small_cnn":  # the last layer keeps its resolution for the keypoints
+        assert image.backbone.features(torch.randn(1, 3, 28, 28)).shape[-2:] == (4, 4)
+    with pytest.raises(UserError, match="image_pool"):
+        tiny_config(image_pool="max")
+
+
 @pytest.mark.parametrize("variant,encoder", [("acp", "resnet18_gn"), ("acp_conv", "small_cnn"),
-                                             ("compliant", "clip_vit")])
+                                             ("compliant", "clip_vit"),
+                                             ("acp", "small_cnn_spatial_softmax")])
 def test_every_parameter_gets_a_gradient(variant, encoder):
     from acp_drake.policy.acp_policy import ACPPolicy
 
     extra = {}
+    if encoder == "small_cnn_spatial_softmax":
+        encoder, extra = "small_cnn", {"image_pool": "spatial_softmax", "spatial_keypoints": 4}
     if encoder == "clip_vit":
         extra = {"crop_size": [32, 32], "encoder_input_size": [32, 32],
                  "clip": ClipConfig(width=64, layers=1, heads=2, output_dim=16)}

@@ -19,6 +19,7 @@ from acp_drake.policy.interpolation import WAYPOINT_INTERPOLATIONS
 
 VARIANTS = ("acp", "acp_conv", "stiff", "compliant")
 IMAGE_ENCODERS = ("resnet18_gn", "small_cnn", "clip_vit")
+IMAGE_POOLS = ("mean", "spatial_softmax")
 FORCE_ENCODERS = ("fft", "conv", "none")
 TASK_ARMS = {"wipe": 2, "flip": 1}
 # Uniform stiffness of the baselines [N/m]: they predict reference poses only.
@@ -95,6 +96,13 @@ class PolicyConfig:
     crop_size: list[int] = dc.field(default_factory=lambda: [88, 88])  # random (train) / centre
     encoder_input_size: list[int] = dc.field(default_factory=lambda: [88, 88])  # resized to
     image_encoder: str = "resnet18_gn"  # resnet18_gn | small_cnn | clip_vit
+    # How a CNN backbone's last feature map becomes a token: "mean" (global average pooling)
+    # or "spatial_softmax" (where each of `spatial_keypoints` learned keypoints sits, as
+    # Diffusion Policy's ResNets; small_cnn then keeps its last layer at stride 1, an 8 x 8 map
+    # at 64 px), whose coordinates say where things are outright. CLIP ignores it.
+    # Checkpoints saved before this field existed are "mean".
+    image_pool: str = "mean"
+    spatial_keypoints: int = 32
     # Stage widths of the ResNet-18s (image and FFT force encoders); smaller for quick tests.
     resnet_widths: list[int] = dc.field(default_factory=lambda: [64, 128, 256, 512])
     clip: ClipConfig = dc.field(default_factory=ClipConfig)
@@ -182,6 +190,8 @@ class PolicyConfig:
             (self.variant in VARIANTS, f"variant must be one of {VARIANTS}"),
             (self.image_encoder in IMAGE_ENCODERS, f"image_encoder must be one of "
                                                    f"{IMAGE_ENCODERS}"),
+            (self.image_pool in IMAGE_POOLS, f"image_pool must be one of {IMAGE_POOLS}"),
+            (self.spatial_keypoints > 0, "spatial_keypoints must be positive"),
             (self.force_encoder in FORCE_ENCODERS, f"force_encoder must be one of "
                                                    f"{FORCE_ENCODERS}"),
             (self.horizon > 0 and self.horizon % 2 ** (len(self.unet.down_dims) - 1) == 0,

@@ -11,6 +11,7 @@ from acp_drake.policy.config import PolicyConfig
 from acp_drake.policy.model.clip_vit import CLIP_MEAN, CLIP_STD, ClipVisionTower
 from acp_drake.policy.model.resnet import ResNet18GN
 from acp_drake.policy.model.small_cnn import SmallCNN
+from acp_drake.policy.model.spatial_softmax import SpatialSoftmax
 
 
 def crop_images(images: torch.Tensor, size: tuple[int, int], random: bool) -> torch.Tensor:
@@ -35,7 +36,7 @@ def make_backbone(config: PolicyConfig) -> nn.Module:
     if config.image_encoder == "resnet18_gn":
         return ResNet18GN(3, widths=tuple(config.resnet_widths))
     if config.image_encoder == "small_cnn":
-        return SmallCNN(3)
+        return SmallCNN(3, final_stride=1 if config.image_pool == "spatial_softmax" else 2)
     clip = config.clip
     size = tuple(config.encoder_input_size)
     if clip.weights:
@@ -55,7 +56,13 @@ class ImageEncoder(nn.Module):
         self.crop_size = tuple(config.crop_size)
         self.input_size = tuple(config.encoder_input_size)
         self.backbone = make_backbone(config)
-        self.proj = nn.Linear(self.backbone.output_dim, config.d_model)
+        # Spatial soft-argmax over a CNN's map (config.image_pool); None: the backbone's own
+        # output (an average pool, or CLIP's embedding).
+        soft_argmax = config.image_pool == "spatial_softmax" and config.image_encoder != "clip_vit"
+        self.pool = (SpatialSoftmax(self.backbone.output_dim, config.spatial_keypoints)
+                     if soft_argmax else None)
+        width = self.pool.output_dim if self.pool is not None else self.backbone.output_dim
+        self.proj = nn.Linear(width, config.d_model)
         if config.image_encoder == "clip_vit":
             mean, std = torch.tensor(CLIP_MEAN), torch.tensor(CLIP_STD)
         else:  # from scratch: [0, 1] -> [-1, 1]
@@ -76,4 +83,5 @@ class ImageEncoder(nn.Module):
         """(B, T, 3, H, W) uint8 -> (B, T, d_model)."""
         b, t = frames.shape[:2]
         x = self.preprocess(frames.flatten(0, 1))
-        return self.proj(self.backbone(x)).view(b, t, -1)
+        features = self.backbone(x) if self.pool is None else self.pool(self.backbone.features(x))
+        return self.proj(features).view(b, t, -1)

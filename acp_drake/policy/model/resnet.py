@@ -70,6 +70,10 @@ class ResNet18GN(nn.Module):
             channels = width
         self.stages = nn.Sequential(*stages)
 
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, C, H, W) -> (B, widths[-1], H', W'): the last stage's map."""
+        return self.stages(self.stem(x))
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(B, C, H, W) -> (B, 512)."""
-        return self.stages(self.stem(x)).mean(dim=(-2, -1))
+        return self.features(x).mean(dim=(-2, -1))

@@ -7,21 +7,26 @@ from torch import nn
 
 
 class SmallCNN(nn.Module):
-    """Four stride-2 convolutions (32-64-128-128 channels, GroupNorm, ReLU), average pool ->
-    (B, 128)."""
+    """Four convolutions (32-64-128-128 channels, GroupNorm, ReLU), stride 2 but the last
+    `final_stride`; `features` is their map, `forward` its average -> (B, 128)."""
 
     output_dim = 128
 
-    def __init__(self, in_channels: int = 3) -> None:
+    def __init__(self, in_channels: int = 3, final_stride: int = 2) -> None:
         super().__init__()
         layers: list[nn.Module] = []
         channels = in_channels
-        for width, kernel in ((32, 5), (64, 3), (128, 3), (128, 3)):
-            layers += [nn.Conv2d(channels, width, kernel, 2, kernel // 2),
+        for i, (width, kernel) in enumerate(((32, 5), (64, 3), (128, 3), (128, 3))):
+            stride = final_stride if i == 3 else 2
+            layers += [nn.Conv2d(channels, width, kernel, stride, kernel // 2),
                        nn.GroupNorm(8, width), nn.ReLU(inplace=True)]
             channels = width
         self.net = nn.Sequential(*layers)
 
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, C, H, W) -> (B, 128, H', W')."""
+        return self.net(x)
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(B, C, H, W) -> (B, 128)."""
-        return self.net(x).mean(dim=(-2, -1))
+        return self.features(x).mean(dim=(-2, -1))

@@ -1,0 +1,63 @@
+"""How much a trained policy's plan depends on what its cameras show, on held-out episodes.
+
+    python bench/image_reliance.py POLICY.pt DATA.zarr [--times 0,0.5,1.0,1.5] [--arm 0]
+
+For the validation episodes of the policy's own training split, at each of `--times` [s] after
+an episode's start, samples `--samples` plans from the recorded observation and prints the
+median distance between their mean last reference position (arm `--arm`, relative to the
+observed pose) and the demonstrated one (the mean, so that the sampling's own spread does not
+count); the same with each episode's images swapped for another episode's
+(same noise); and the demonstrations' spread about their mean (what a plan that ignores the
+observation would score). A policy that reads the scene from its cameras is far below the
+spread with its own images and near it with swapped ones.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import torch
+
+from acp_drake.cli import exit_on_user_error
+from acp_drake.policy.checkpoint import load_checkpoint, policy_from_record
+from acp_drake.policy.dataset import load_dataset
+
+
+@exit_on_user_error
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("policy")
+    parser.add_argument("data")
+    parser.add_argument("--times", default="0,0.5,1.0,1.5")
+    parser.add_argument("--arm", type=int, default=0)
+    parser.add_argument("--samples", type=int, default=8)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    record = load_checkpoint(args.policy)
+    policy = policy_from_record(record).eval()
+    config = policy.config
+    _, val, _ = load_dataset(args.data, config, config.train.seed)
+    dims = slice(args.arm * config.action_dim_per_arm, args.arm * config.action_dim_per_arm + 3)
+    keys = [k for k in ("image", "pose", "force") if k in val[0]]
+    print(f"{args.policy}: {len(val.episodes)} validation episodes; arm {args.arm}, last "
+          f"waypoint ({config.horizon * config.obs_dt:.1f} s ahead); median distances [cm]")
+    print("  t [s]  own images  swapped images  spread about the mean")
+    for t in (float(x) for x in args.times.split(",")):
+        rows = np.flatnonzero(val._index[:, 1] == round(t / config.obs_dt))
+        if len(rows) < 2:
+            continue
+        batch = {k: torch.from_numpy(np.stack([val[int(i)][k] for i in rows])) for k in keys}
+        truth = val.actions[rows, -1, dims]
+        errors = []
+        for images in (batch["image"], torch.roll(batch["image"], 1, dims=0)):
+            generator = torch.Generator().manual_seed(args.seed)
+            last = np.mean([policy.sample({**batch, "image": images}, generator=generator)
+                            .numpy()[:, -1, dims] for _ in range(args.samples)], axis=0)
+            errors.append(np.median(np.linalg.norm(last - truth, axis=1)) * 100)
+        spread = np.median(np.linalg.norm(truth - truth.mean(0), axis=1)) * 100
+        print(f"  {t:5.1f}  {errors[0]:10.2f}  {errors[1]:14.2f}  {spread:21.2f}")
+
+
+if __name__ == "__main__":
+    main()
