@@ -1,0 +1,89 @@
+"""Where the wiping sponge touched the vase, against where the mark is, in one episode.
+
+    python bench/wipe_strokes.py [--policy teacher|acp|PATH] [--scenario small_mark]
+        [--seed 1000000] [--duration 14]
+
+Runs one wiping episode (cameras on for a policy, as in an evaluation) and prints the mark's
+cells (height up the vase and angle about its axis, vase frame at the start), then each contact
+of the wiping arm (sensor force above 0.8 N for at least 0.1 s): when, the tool centre's
+height and angle range, and the force. Last, the episode's success, failure and wipes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from pydrake.common import RandomGenerator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from acp_drake.cli import exit_on_user_error
+from acp_drake.config import default_scenario_file, load_scenario
+from acp_drake.policy.shipped import policy_file
+from acp_drake.run import load_trained_policy
+from acp_drake.tasks.wipe_episode import build_wipe_episode
+
+PERIOD, ON_FORCE, MIN_SAMPLES = 0.02, 0.8, 5
+
+
+@exit_on_user_error
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--policy", default="teacher")
+    parser.add_argument("--scenario", default="small_mark")
+    parser.add_argument("--seed", type=int, default=1_000_000)
+    parser.add_argument("--duration", type=float, default=14.0)
+    args = parser.parse_args()
+    scenario = load_scenario(filename=default_scenario_file("wipe", bimanual=True))
+    scenario.task, scenario.random_seed = "wipe", args.seed
+    scenario.wipe.scenario, scenario.simulation_duration = args.scenario, args.duration
+    policy = None
+    if args.policy != "teacher":
+        path = policy_file(args.policy, "wipe")
+        scenario.policy = str(path)
+        policy = load_trained_policy(path, "wipe")
+    scenario.validate()
+    with tempfile.TemporaryDirectory() as workdir:
+        builder = DiagramBuilder()
+        episode = build_wipe_episode(builder, scenario, Path(workdir), policy=policy)
+        arm = episode.station.arms[0]
+        tcp = builder.GetSubsystemByName(f"{arm.config.name}_tcp_pose")
+        pose_log = LogVectorOutput(tcp.get_output_port(), builder, publish_period=PERIOD)
+        force_log = LogVectorOutput(arm.sensor.GetOutputPort("wrench_world"), builder,
+                                    publish_period=PERIOD)
+        diagram = builder.Build()
+        simulator = Simulator(diagram)
+        ApplySimulatorConfig(scenario.simulator_config, simulator)
+        context = simulator.get_mutable_context()
+        diagram.SetRandomContext(context, RandomGenerator(args.seed))
+        simulator.Initialize()
+        simulator.AdvanceTo(args.duration)
+        scene, mark = episode.scene, episode.scene.mark_initial
+        rows, cols = np.nonzero(mark.dirty)
+        print(f"mark cells: {mark.z[rows].min() * 100:.1f}-{mark.z[rows].max() * 100:.1f} cm "
+              f"up the {scene.shape.height * 100:.1f} cm vase, angle "
+              f"{mark.theta[cols].min():.2f}-{mark.theta[cols].max():.2f} rad")
+        times = pose_log.FindLog(context).sample_times()
+        p_V = (scene.X_WV.inverse().multiply(pose_log.FindLog(context).data()[:3])).T
+        force = np.linalg.norm(force_log.FindLog(context).data()[:3], axis=0)
+        edges = np.flatnonzero(np.diff(np.r_[0, (force > ON_FORCE).astype(int), 0]))
+        for start, end in zip(edges[::2], edges[1::2], strict=True):
+            if end - start < MIN_SAMPLES:
+                continue
+            z, angle = p_V[start:end, 2] * 100, np.arctan2(p_V[start:end, 1], p_V[start:end, 0])
+            print(f"contact {times[start]:5.2f}-{times[end - 1]:5.2f} s: tool centre "
+                  f"{z.min():.1f}-{z.max():.1f} cm up, angle {angle.min():.2f}-{angle.max():.2f}"
+                  f" rad, force mean {force[start:end].mean():.1f} N, peak "
+                  f"{force[start:end].max():.1f} N")
+        summary = episode.summarize(context)
+        print(json.dumps({k: summary.get(k) for k in ("success", "failure", "wipes",
+                                                      "initial_mark_cm2", "remaining_mark_cm2")}))
+
+
+if __name__ == "__main__":
+    main()
