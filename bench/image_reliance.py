@@ -6,10 +6,10 @@ For the validation episodes of the policy's own training split, at each of `--ti
 an episode's start, samples `--samples` plans from the recorded observation and prints the
 median distance between their mean last reference position (arm `--arm`, relative to the
 observed pose) and the demonstrated one (the mean, so that the sampling's own spread does not
-count); the same with each episode's images swapped for another episode's
-(same noise); and the demonstrations' spread about their mean (what a plan that ignores the
-observation would score). A policy that reads the scene from its cameras is far below the
-spread with its own images and near it with swapped ones.
+count); the same with each episode's images swapped for another episode's (same noise); and
+the demonstrations' spread about their mean (what a plan that ignores the observation would
+score). A policy that reads the scene from its cameras is far below the spread with its own
+images and near it with swapped ones.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import numpy as np
 import torch
 
 from acp_drake.cli import exit_on_user_error
-from acp_drake.policy.checkpoint import load_checkpoint, policy_from_record
+from acp_drake.policy.checkpoint import load_policy
 from acp_drake.policy.dataset import load_dataset
 
 
@@ -34,8 +34,7 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=8)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    record = load_checkpoint(args.policy)
-    policy = policy_from_record(record).eval()
+    policy = load_policy(args.policy)
     config = policy.config
     _, val, _ = load_dataset(args.data, config, config.train.seed)
     dims = slice(args.arm * config.action_dim_per_arm, args.arm * config.action_dim_per_arm + 3)

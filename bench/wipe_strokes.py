@@ -4,9 +4,10 @@
         [--seed 1000000] [--duration 14]
 
 Runs one wiping episode (cameras on for a policy, as in an evaluation) and prints the mark's
-cells (height up the vase and angle about its axis, vase frame at the start), then each contact
-of the wiping arm (sensor force above 0.8 N for at least 0.1 s): when, the tool centre's
-height and angle range, and the force. Last, the episode's success, failure and wipes.
+cells (height up the vase and angle about its axis, vase frame at the start), then each stretch
+of at least 0.1 s in which the wiping arm's sensor reads above 0.8 N (a contact, or early on
+the hand's own acceleration): when, the tool centre's height and angle range, and the force.
+Last, the episode's success, failure and wipes.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from acp_drake.cli import exit_on_user_error
-from acp_drake.config import default_scenario_file, load_scenario
+from acp_drake.evaluation.runner import Trial, trial_scenario
 from acp_drake.policy.shipped import policy_file
 from acp_drake.run import load_trained_policy
 from acp_drake.tasks.wipe_episode import build_wipe_episode
@@ -39,15 +40,10 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1_000_000)
     parser.add_argument("--duration", type=float, default=14.0)
     args = parser.parse_args()
-    scenario = load_scenario(filename=default_scenario_file("wipe", bimanual=True))
-    scenario.task, scenario.random_seed = "wipe", args.seed
-    scenario.wipe.scenario, scenario.simulation_duration = args.scenario, args.duration
-    policy = None
-    if args.policy != "teacher":
-        path = policy_file(args.policy, "wipe")
-        scenario.policy = str(path)
-        policy = load_trained_policy(path, "wipe")
-    scenario.validate()
+    path = None if args.policy == "teacher" else policy_file(args.policy, "wipe")
+    policy = None if path is None else load_trained_policy(path, "wipe")
+    scenario = trial_scenario(Trial("wipe", args.policy, str(path or "teacher"), args.scenario,
+                                    args.seed, args.duration))
     with tempfile.TemporaryDirectory() as workdir:
         builder = DiagramBuilder()
         episode = build_wipe_episode(builder, scenario, Path(workdir), policy=policy)

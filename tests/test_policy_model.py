@@ -138,10 +138,9 @@ def test_spatial_softmax_finds_where_a_feature_is():
     features[0, 1, 6, 2] = 1.0  # row 6 (0.5), column 2 (-0.5)
     rows_cols = pool(features).view(2, 2)
     assert torch.allclose(rows_cols, torch.tensor([[-1.0, 1.0], [0.5, -0.5]]), atol=1e-3)
-    # An average pool sees the same two features anywhere; the keypoints move with them.
+    # The keypoints move with the features.
     moved = torch.roll(features, shifts=(1, -1), dims=(2, 3))
     assert not torch.allclose(pool(moved), pool(features), atol=0.1)
-    assert torch.allclose(moved.mean(dim=(-2, -1)), features.mean(dim=(-2, -1)))
 
 
 @pytest.mark.parametrize("encoder", ["small_cnn", "resnet18_gn"])

@@ -1,5 +1,5 @@
 """Spatial soft-argmax pooling (Levine et al. 2016; the image pooling of Diffusion Policy's
-ResNets): where in the image each learned keypoint sits, instead of an average that discards it."""
+ResNets): where in the image each learned keypoint sits, which an average keeps only loosely."""
 
 from __future__ import annotations
 
