@@ -21,6 +21,7 @@ from pydrake.systems.analysis import SimulatorConfig
 from pydrake.visualization import VisualizationConfig
 
 from acp_drake.control.compliance import validate_stiffness
+from acp_drake.dataset.layout import DEFAULT_CAMERA_FOV_DEG, DEFAULT_CAMERA_MOUNT
 from acp_drake.errors import UserError
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -147,8 +148,14 @@ class WristCameraConfig:
 
     enabled: bool = True
     size: list[int] = dc.field(default_factory=lambda: [96, 96])  # width, height [px]
-    fov_deg: float = 100.0  # vertical field of view
+    fov_deg: float = DEFAULT_CAMERA_FOV_DEG  # vertical field of view
     fps: float = 10.0  # the policy's observation rate
+    # Where the camera sits on its tool: x, y, z [m] and roll, pitch, yaw [rad] of the camera
+    # frame (it looks along its +z, image rows along its +y) in the tool body's frame. The
+    # default is 6 cm off the tool axis on the tool's +x side (the sponge's long side, which
+    # the wiping teacher keeps up), 4 cm out, tilted to look at the TCP, with the image's down
+    # along the tool's -x. A policy runs with the mount it was trained on.
+    mount: list[float] = dc.field(default_factory=lambda: list(DEFAULT_CAMERA_MOUNT))
 
 
 WIPE_SCENARIOS = ("train", "small_mark", "large_mark", "perturb_before_contact",
@@ -331,7 +338,21 @@ class Scenario:
         for name in ("press_force", "k_press", "k_high"):
             if getattr(self.script, name) <= 0:
                 raise UserError(f"script.{name} must be positive")
+        for task in TASKS:
+            _validate_camera(getattr(self, task).camera, f"{task}.camera")
         return self
+
+
+def _validate_camera(camera: WristCameraConfig, where: str) -> None:
+    if len(camera.size) != 2 or min(camera.size) < 1:
+        raise UserError(f"{where}.size needs a positive width and height, got {camera.size}")
+    if not 0.0 < camera.fov_deg < 180.0:
+        raise UserError(f"{where}.fov_deg must be in (0, 180), got {camera.fov_deg}")
+    if not camera.fps > 0:
+        raise UserError(f"{where}.fps must be positive, got {camera.fps}")
+    if len(camera.mount) != 6 or not all(math.isfinite(float(v)) for v in camera.mount):
+        raise UserError(f"{where}.mount needs 6 finite numbers (x, y, z [m], roll, pitch, yaw "
+                        f"[rad]), got {camera.mount}")
 
 
 def _validate_arm(arm: ArmConfig, plant_dt: float) -> None:

@@ -60,6 +60,7 @@ def build_config(args, layout: dict) -> PolicyConfig:
     if args.epochs is not None:
         config.train.epochs = args.epochs
     config.n_arms, config.n_cameras = layout["n_arms"], layout["n_cameras"]
+    config.camera_fov_deg, config.camera_mount = layout["camera_fov_deg"], layout["camera_mount"]
     size = layout["image_size"]
     if size is not None and list(size) != list(config.image_size):
         # Scale the crop and encoder sizes with the store's camera size.

@@ -21,6 +21,7 @@ import pytest
 from acp_drake.collect import main as collect_main
 from acp_drake.dataset import store
 from acp_drake.dataset.collect import CollectParams, collect
+from acp_drake.dataset.layout import DEFAULT_CAMERA_FOV_DEG, DEFAULT_CAMERA_MOUNT
 from acp_drake.errors import UserError
 
 TINY_CAMERA = {"wipe": "{wipe: {camera: {size: [32, 32]}}}",
@@ -64,6 +65,8 @@ def test_recorded_streams(tmp_path: Path, task: str, duration: float) -> None:
     assert a["scenario"] == ("train" if task == "wipe" else "train_items")
     assert (a["robot_rate_hz"], a["wrench_rate_hz"], a["camera_fps"]) == (500.0, 1000.0, 10.0)
     assert a["camera_size"] == [32, 32] and a["duration_s"] == pytest.approx(duration)
+    assert a["camera_mount"] == list(DEFAULT_CAMERA_MOUNT)
+    assert a["camera_fov_deg"] == DEFAULT_CAMERA_FOV_DEG
     assert a["summary"]["sim_time_s"] == pytest.approx(duration)
     assert a["metrics"]["failure"] and "labels" not in a
     assert ("vase" if task == "wipe" else "item") in a["objects"]

@@ -13,7 +13,9 @@ from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 from pydrake.systems.sensors import ImageRgba8U
 
+from acp_drake.config import WristCameraConfig
 from acp_drake.policy.acp_policy import ACPPolicy
+from acp_drake.policy.deploy import policy_camera_config
 from acp_drake.systems.compliance_decoder import ComplianceDecoder
 from acp_drake.systems.policy_system import PolicySystem
 from acp_drake.systems.spectrogram_encoder import SpectrogramEncoder
@@ -247,3 +249,15 @@ def test_policy_drives_the_station_through_the_decoder(wipe_scenario):
     assert np.linalg.norm(target[:3] - start) < 0.02
     # The first tick, 1 ms after the camera's first capture, sees that frame (not a blank).
     assert recorder.observations[0]["images"].mean() > 10
+
+
+def test_a_policy_runs_with_the_camera_it_was_trained_on():
+    """The task's camera config is replaced by the policy's image size, rate, field of view
+    and mount (a camera elsewhere on the tool would show the policy another picture)."""
+    config = tiny_config(task="flip")
+    config.camera_mount = [0.0, 0.06, 0.04, -0.64, 0.0, 0.0]
+    config.camera_fov_deg = 120.0
+    camera = policy_camera_config(WristCameraConfig(enabled=False), ACPPolicy(config))
+    assert camera.enabled and camera.mount == config.camera_mount
+    assert camera.fov_deg == 120.0 and camera.fps == pytest.approx(1.0 / config.obs_dt)
+    assert camera.size == [config.image_size[1], config.image_size[0]]

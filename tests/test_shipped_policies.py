@@ -30,11 +30,13 @@ def expected_config(task: str, variant: str):
     """What `python -m acp_drake.train --task T --variant V --config policies/T/train.yaml`
     builds on a store collected with the task's default cameras."""
     scenario = load_scenario(filename=default_scenario_file(task, bimanual=True))
-    width, height = getattr(scenario, task).camera.size
+    camera = getattr(scenario, task).camera
+    width, height = camera.size
     args = SimpleNamespace(config=SHIPPED_DIR / task / "train.yaml", task=task,
                            variant=variant, epochs=None)
     layout = {"n_arms": TASK_ARMS[task], "n_cameras": TASK_ARMS[task],
-              "image_size": [height, width]}
+              "image_size": [height, width], "camera_fov_deg": camera.fov_deg,
+              "camera_mount": camera.mount}
     return build_config(args, layout)
 
 

@@ -4,16 +4,20 @@ checkpoint round trip gives identical actions, the dataset's samples line up in 
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import torch
+import zarr
 
+from acp_drake.dataset.layout import DEFAULT_CAMERA_FOV_DEG, DEFAULT_CAMERA_MOUNT
 from acp_drake.policy.acp_policy import ACPPolicy
 from acp_drake.policy.actions import VIRTUAL_TARGET_ENCODINGS, absolute_pose, decode_actions
 from acp_drake.policy.checkpoint import load_checkpoint, load_policy, save_checkpoint
-from acp_drake.policy.dataset import fingerprint, load_dataset, open_store
+from acp_drake.policy.dataset import fingerprint, load_dataset, open_store, store_layout
 from acp_drake.policy.features import model_inputs
-from acp_drake.train import main
+from acp_drake.train import build_config, main
 from tests.policy_data import TINY_CONFIG, make_store, random_obs, tiny_config
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -236,3 +240,19 @@ def test_train_command_bad_input_is_one_line_and_status_2(tmp_path, capsys, case
     expected = {"missing": "not found", "unlabelled": "no compliance labels",
                 "variant": "invalid choice", "config": "bad config", "task": "not 'wipe'"}
     assert expected[case] in err
+
+
+def test_the_store_s_wrist_camera_becomes_the_policy_s(tmp_path):
+    """train records the store's camera field of view and mount in the policy's configuration
+    (a policy then runs with them); a store that does not name them had the defaults."""
+    store = make_store(tmp_path / "demos.zarr", task="flip", episodes=2)
+    layout = store_layout(zarr.open_group(str(store), mode="r"), "episode_0000")
+    assert layout["camera_mount"] == list(DEFAULT_CAMERA_MOUNT)
+    assert layout["camera_fov_deg"] == DEFAULT_CAMERA_FOV_DEG
+    mount = [0.0, 0.06, 0.04, -0.64, 0.0, 0.0]
+    zarr.open_group(str(store), mode="r+")["episode_0000"].attrs.update(
+        {"camera_mount": mount, "camera_fov_deg": 120.0})
+    layout = store_layout(zarr.open_group(str(store), mode="r"), "episode_0000")
+    args = SimpleNamespace(config=None, task="flip", variant="acp", epochs=None)
+    config = build_config(args, layout)
+    assert config.camera_mount == mount and config.camera_fov_deg == 120.0

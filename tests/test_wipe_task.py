@@ -9,14 +9,16 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import Simulator
 
 from acp_drake.config import DIAGRAMS_DIR, load_scenario
 from acp_drake.control.hand import HandTarget, hand_wrench
+from acp_drake.dataset.layout import DEFAULT_CAMERA_MOUNT
 from acp_drake.errors import UserError
 from acp_drake.run import build_teacher_diagram, run
+from acp_drake.station.cameras import camera_mount_pose
 from acp_drake.systems.object_push import ObjectPush
 from acp_drake.tasks.vase import VaseShape, make_grid
 from acp_drake.tasks.wipe import draw_scene
@@ -94,6 +96,31 @@ def test_wrist_camera_sees_the_mark_and_sees_it_vanish_when_wiped():
     # What vanished was the mark's colour (shaded), and the vase's light glaze shows instead.
     assert np.linalg.norm(before[changed][:, :3].mean(0) - mark) < 80.0
     assert after[changed][:, :3].mean() > 120.0
+
+
+def test_the_camera_mount_places_the_wrist_camera():
+    """The scenario's camera.mount is the sensor's pose on its tool: the same camera turned
+    90 degrees about the tool axis (beside the sponge instead of above it) sees the scene from
+    elsewhere; a mount without 6 numbers is a one-line UserError."""
+    default = camera_mount_pose(DEFAULT_CAMERA_MOUNT)
+    turned = RigidTransform(RotationMatrix.MakeZRotation(math.pi / 2)) @ default
+    mount = [float(v) for v in (*turned.translation(), *RollPitchYaw(turned.rotation()).vector())]
+    frames = []
+    for X_TC, text in ((default, ""), (turned, f", mount: {mount}")):
+        scenario = load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml", scenario_text=(
+            "{policy: teacher, random_seed: 3, wipe: {scenario: small_mark, "
+            f"camera: {{size: [48, 48]{text}}}}}}}"))
+        with tempfile.TemporaryDirectory() as workdir:
+            diagram, episode = build_teacher_diagram(scenario, Path(workdir))
+            context = diagram.CreateDefaultContext()
+            sensor = episode.cameras[0].sensor()
+            assert sensor.default_X_PB().IsNearlyEqualTo(X_TC, 1e-12)
+            frames.append(sensor.color_image_output_port().Eval(
+                sensor.GetMyContextFromRoot(context)).data[..., :3].astype(float))
+    assert np.abs(frames[0] - frames[1]).max(axis=-1).mean() > 20.0
+    with pytest.raises(UserError, match=r"wipe\.camera\.mount needs 6"):
+        load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml",
+                      scenario_text="{wipe: {camera: {mount: [0.0, 0.0, 0.1]}}}")
 
 
 def test_teacher_episode_engages_the_vase_and_reports_the_metrics():

@@ -7,6 +7,8 @@ PATH.zarr is a zarr v3 group in a local directory.
     attrs: task, scenario, seed, success (bool), metrics (dict: the task's episode.summarize
            fields), summary (the full `run --summary` dict), n_arms, duration_s,
            robot_rate_hz (500), wrench_rate_hz (1000), camera_fps, camera_size [w, h],
+           camera_fov_deg and camera_mount (the WristCameraConfig's; absent in stores
+           recorded before they were: the defaults),
            objects (dict describing the vase/mark or item/fixture), code_version,
            labels (absent until labelled; then the LabelConfig fields + code version)
     robot{i}/time           (N,)    float64  seconds, 500 Hz
@@ -32,6 +34,7 @@ attempts of each collection run, so that a rerun resumes without redoing them).
 
 from __future__ import annotations
 
+import math
 import re
 
 FORMAT = "acp_drake.dataset"
@@ -56,6 +59,10 @@ EPISODE_ATTRS = ("task", "scenario", "seed", "success", "metrics", "summary", "n
                  "duration_s", "robot_rate_hz", "wrench_rate_hz", "camera_fps", "camera_size",
                  "objects", "code_version")
 LABELS_ATTR = "labels"
+# The wrist camera (WristCameraConfig's default field of view [deg] and mount on the tool: x, y,
+# z [m], roll, pitch, yaw [rad]); stores recorded before their attrs named it used these.
+DEFAULT_CAMERA_FOV_DEG = 100.0
+DEFAULT_CAMERA_MOUNT = (0.06, 0.0, 0.04, -0.64, 0.0, math.pi / 2)
 COLLECTION_ATTR = "collection"
 
 ROW_CHUNK = 16384  # samples per chunk of the low-dimensional streams

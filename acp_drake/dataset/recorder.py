@@ -159,6 +159,8 @@ def simulate_episode(scenario: Scenario, workdir: Path) -> Episode:
         "wrench_rate_hz": 1.0 / arm0.sensor.period,
         "camera_fps": camera.fps,
         "camera_size": list(camera.size),
+        "camera_fov_deg": camera.fov_deg,
+        "camera_mount": [float(v) for v in camera.mount],
         "objects": describe_objects(episode),
         "code_version": code_version(),
         "arm_names": [arm.config.name for arm in episode.station.arms],

@@ -12,6 +12,7 @@ from pathlib import Path
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
+from acp_drake.dataset.layout import DEFAULT_CAMERA_FOV_DEG, DEFAULT_CAMERA_MOUNT
 from acp_drake.errors import UserError
 from acp_drake.learning.spectrogram import SpectrogramConfig
 from acp_drake.policy.actions import VIRTUAL_TARGET_ENCODINGS
@@ -93,6 +94,11 @@ class PolicyConfig:
     n_obs_poses: int = 3  # poses at t, t - obs_dt, t - 2 obs_dt
     absolute_pose_obs: bool = True  # add the current pose in world to the relative history
     image_size: list[int] = dc.field(default_factory=lambda: [96, 96])  # camera [h, w]
+    # The wrist camera's field of view [deg] and mount on its tool (x, y, z [m], roll, pitch,
+    # yaw [rad]; WristCameraConfig) in the training data, from the store: a policy runs with
+    # them. Checkpoints saved before these fields existed used the defaults.
+    camera_fov_deg: float = DEFAULT_CAMERA_FOV_DEG
+    camera_mount: list[float] = dc.field(default_factory=lambda: list(DEFAULT_CAMERA_MOUNT))
     crop_size: list[int] = dc.field(default_factory=lambda: [88, 88])  # random (train) / centre
     encoder_input_size: list[int] = dc.field(default_factory=lambda: [88, 88])  # resized to
     image_encoder: str = "resnet18_gn"  # resnet18_gn | small_cnn | clip_vit
@@ -191,6 +197,9 @@ class PolicyConfig:
             (self.image_encoder in IMAGE_ENCODERS, f"image_encoder must be one of "
                                                    f"{IMAGE_ENCODERS}"),
             (self.image_pool in IMAGE_POOLS, f"image_pool must be one of {IMAGE_POOLS}"),
+            (len(self.camera_mount) == 6, "camera_mount needs 6 numbers (x, y, z, roll, pitch, "
+                                          "yaw)"),
+            (0.0 < self.camera_fov_deg < 180.0, "camera_fov_deg must be in (0, 180)"),
             (self.spatial_keypoints > 0, "spatial_keypoints must be positive"),
             (self.force_encoder in FORCE_ENCODERS, f"force_encoder must be one of "
                                                    f"{FORCE_ENCODERS}"),

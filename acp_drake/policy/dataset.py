@@ -25,6 +25,7 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
+from acp_drake.dataset.layout import DEFAULT_CAMERA_FOV_DEG, DEFAULT_CAMERA_MOUNT
 from acp_drake.errors import UserError
 from acp_drake.policy.actions import encode_actions, pose_features
 from acp_drake.policy.config import PolicyConfig
@@ -231,13 +232,17 @@ class ACPDataset(torch.utils.data.Dataset):
 
 
 def store_layout(root, name: str) -> dict:
-    """What an episode implies for the policy: n_arms, n_cameras, image_size [h, w]."""
+    """What an episode implies for the policy: n_arms, n_cameras, image_size [h, w] and the
+    wrist camera's camera_fov_deg and camera_mount."""
     group = root[name]
     n_arms = sum(1 for k in group.group_keys() if re.match(r"^robot\d+$", k))
     n_cameras = sum(1 for k in group.group_keys() if re.match(r"^camera\d+$", k))
     size = list(group["camera0/rgb"].shape[1:3]) if n_cameras else None
     return {"n_arms": int(group.attrs.get("n_arms", n_arms)), "n_cameras": n_cameras,
-            "image_size": size}
+            "image_size": size,
+            "camera_fov_deg": float(group.attrs.get("camera_fov_deg", DEFAULT_CAMERA_FOV_DEG)),
+            "camera_mount": [float(v) for v in group.attrs.get("camera_mount",
+                                                               DEFAULT_CAMERA_MOUNT)]}
 
 
 def load_dataset(path: str | Path, config: PolicyConfig, seed: int,

@@ -67,9 +67,11 @@ def add_policy_system(builder: DiagramBuilder, station, cameras: list, system: P
 
 def policy_camera_config(camera, policy):
     """The task's wrist-camera config made to match what `policy` was trained on: enabled, its
-    image size (config [h, w] -> camera [w, h]) and its observation rate."""
+    image size (config [h, w] -> camera [w, h]), field of view, mount and observation rate."""
     h, w = policy.config.image_size
-    return dc.replace(camera, enabled=True, size=[int(w), int(h)], fps=1.0 / policy.config.obs_dt)
+    return dc.replace(camera, enabled=True, size=[int(w), int(h)], fps=1.0 / policy.config.obs_dt,
+                      fov_deg=float(policy.config.camera_fov_deg),
+                      mount=[float(v) for v in policy.config.camera_mount])
 
 
 def attach_policy(builder: DiagramBuilder, station, cameras: list, policy,

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams, Rgba, SceneGraph
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlant
@@ -14,10 +12,13 @@ from acp_drake.config import WristCameraConfig
 from acp_drake.station.models import TOOL_MODEL_NAMES, tool_model_name
 
 RENDERER = "vtk"
-# Camera frame on the tool body (a camera looks along its +z, image rows along its +y): 6 cm
-# off the tool axis on the tool's +x side (the sponge's long side, which the teacher keeps up),
-# 4 cm out, tilted to look at the TCP, with the image's down along the tool's -x.
-X_TOOL_CAMERA = RigidTransform(RollPitchYaw(-0.64, 0.0, math.pi / 2), [0.06, 0.0, 0.04])
+
+
+def camera_mount_pose(mount: list[float]) -> RigidTransform:
+    """X_TC, the camera frame on the tool body, from WristCameraConfig.mount (x, y, z [m],
+    roll, pitch, yaw [rad])."""
+    x, y, z, roll, pitch, yaw = (float(v) for v in mount)
+    return RigidTransform(RollPitchYaw(roll, pitch, yaw), [x, y, z])
 
 
 def wrist_camera_config(name: str, *, width: int, height: int, fov_deg: float,
@@ -38,13 +39,13 @@ def wrist_camera_config(name: str, *, width: int, height: int, fov_deg: float,
 
 def add_wrist_camera(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph: SceneGraph,
                      tool_body_name: str, tool_model_name: str,
-                     config: CameraConfig) -> RgbdSensorDiscrete:
-    """An RgbdSensor fixed on the tool, its images sampled and held at config.fps."""
+                     config: CameraConfig, X_TC: RigidTransform) -> RgbdSensorDiscrete:
+    """An RgbdSensor fixed on the tool at X_TC, its images sampled and held at config.fps."""
     if not scene_graph.HasRenderer(RENDERER):
         scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
     body = plant.GetBodyByName(tool_body_name, plant.GetModelInstanceByName(tool_model_name))
     color, depth = config.MakeCameras()
-    sensor = RgbdSensor(plant.GetBodyFrameIdOrThrow(body.index()), X_TOOL_CAMERA, color, depth)
+    sensor = RgbdSensor(plant.GetBodyFrameIdOrThrow(body.index()), X_TC, color, depth)
     camera = builder.AddNamedSystem(config.name, RgbdSensorDiscrete(
         sensor, 1.0 / config.fps, render_label_image=False))
     builder.Connect(scene_graph.get_query_output_port(), camera.query_object_input_port())
@@ -63,5 +64,6 @@ def add_wrist_cameras(builder: DiagramBuilder, station,
                                      fov_deg=camera.fov_deg, fps=camera.fps)
         cameras.append(add_wrist_camera(builder, station.plant, station.scene_graph,
                                         TOOL_MODEL_NAMES[arm.config.tool],
-                                        tool_model_name(arm.config), config))
+                                        tool_model_name(arm.config), config,
+                                        camera_mount_pose(camera.mount)))
     return cameras
