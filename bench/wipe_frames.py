@@ -32,27 +32,29 @@ CONTACT_FORCE, CONTACT_TIME = 2.0, 0.3  # a contact: above this force [N] for th
 LEVEL = 0.005  # [m]
 
 
-def first_contact_time(wrench: np.ndarray, wrench_time: np.ndarray) -> float:
-    """When the sensor force first stays above CONTACT_FORCE for CONTACT_TIME (the episode's
-    end if never)."""
+def first_contact(robot) -> int | None:
+    """Index of the robot sample at one arm's first contact: the sensor force first stays
+    above CONTACT_FORCE for CONTACT_TIME. None if it never does."""
+    wrench, wrench_time = robot["wrench"][:], robot["wrench_time"][:]
     run = max(1, int(CONTACT_TIME / np.median(np.diff(wrench_time))))
     pressed = np.linalg.norm(wrench[:, :3], axis=1) > CONTACT_FORCE
     held = np.convolve(pressed, np.ones(run), mode="valid") >= run
-    return float(wrench_time[np.argmax(held)] if held.any() else wrench_time[-1])
+    if not held.any():
+        return None
+    time = robot["time"][:]
+    return min(int(np.searchsorted(time, wrench_time[np.argmax(held)])), len(time) - 1)
 
 
 def level_and_contact_times(robot) -> tuple[float, float] | None:
     """(when the hand's height stays within LEVEL of its first contact's, when it touched) [s
     from the start] of one arm's streams; None without a contact."""
-    time, pose = robot["time"][:], robot["pose"][:]
-    wrench, wrench_time = robot["wrench"][:], robot["wrench_time"][:]
-    t_contact = first_contact_time(wrench, wrench_time)
-    if t_contact >= wrench_time[-1]:
+    i = first_contact(robot)
+    if i is None:
         return None
-    i = min(np.searchsorted(time, t_contact), len(time) - 1)
-    away = np.flatnonzero(np.abs(pose[:i, 2] - pose[i, 2]) > LEVEL)
+    time, z = robot["time"][:], robot["pose"][:, 2]
+    away = np.flatnonzero(np.abs(z[:i] - z[i]) > LEVEL)
     t_level = time[away[-1] + 1] if len(away) else time[0]
-    return float(t_level - time[0]), float(t_contact - time[0])
+    return float(t_level - time[0]), float(time[i] - time[0])
 
 
 @exit_on_user_error
@@ -77,8 +79,10 @@ def main() -> None:
         episode = store[episode_name(index)]
         robot, camera = episode[robot_group(0)], episode[camera_group(0)]
         time, pose = robot["time"][:], robot["pose"][:]
-        t_contact = first_contact_time(robot["wrench"][:], robot["wrench_time"][:])
-        z_contact = pose[min(np.searchsorted(time, t_contact), len(time) - 1), 2]
+        i_contact = first_contact(robot)
+        if i_contact is None:
+            raise UserError(f"{episode_name(index)}: the wiping arm never touched the vase")
+        t_contact, z_contact = time[i_contact], pose[i_contact, 2]
         frame_time, rgb = camera["time"][:], camera["rgb"]
         for col, t in enumerate(times):
             ax = axes[row, col]

@@ -1,0 +1,72 @@
+"""How the wiping trials of an evaluation failed, beyond the table's counts.
+
+    python bench/wipe_failures.py results/wipe.json [--same-as OLD.json] [--early 2.5]
+
+Per variant: the force-limit trips by arm (the one with the higher peak force) and how many
+came in the first `--early` seconds (both sponges' first contact), the trials with mark left,
+and those in which not one mark cell was wiped (the remaining area is the drawn one). With
+`--same-as`, how many of the trials both files ran (same variant, scenario and seed) ended
+alike: the same outcome, remaining mark and peak force.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import Counter
+from pathlib import Path
+
+from acp_drake.cli import exit_on_user_error
+from acp_drake.errors import UserError
+
+
+def read_trials(path: Path) -> list[dict]:
+    """The trials of a wiping results file; UserError if it is not one."""
+    try:
+        results = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise UserError(f"cannot read {path}: {e}") from None
+    if results.get("task") != "wipe":
+        raise UserError(f"{path} is not a wiping results file")
+    return results["trials"]
+
+
+def key(trial: dict) -> tuple:
+    return trial["policy_name"], trial["scenario"], trial["seed"]
+
+
+def outcome(trial: dict) -> tuple:
+    return (trial["failure"], round(trial.get("remaining_mark_cm2", -1.0), 9),
+            round(trial.get("peak_force_N", -1.0), 9))
+
+
+@exit_on_user_error
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("results", type=Path)
+    parser.add_argument("--same-as", type=Path)
+    parser.add_argument("--early", type=float, default=2.5)
+    args = parser.parse_args()
+    trials = read_trials(args.results)
+    print(f"{'variant':10s} trials  force limit (wiping / holding; first {args.early:g} s)  "
+          "mark left  no cell wiped")
+    for name in dict.fromkeys(t["policy_name"] for t in trials):
+        mine = [t for t in trials if t["policy_name"] == name]
+        trips = [t for t in mine if t["failure"] == "force_limit"]
+        arm = Counter(0 if t["peak_force_per_arm_N"][0] >= max(t["peak_force_per_arm_N"]) else 1
+                      for t in trips)
+        early = sum(t["sim_time_s"] < args.early for t in trips)
+        left = sum(t["failure"] == "mark_left" for t in mine)
+        untouched = sum(t.get("initial_mark_cm2", 0.0) > 0.0
+                        and t["remaining_mark_cm2"] == t["initial_mark_cm2"] for t in mine)
+        tripped = f"{len(trips)} ({arm[0]} / {arm[1]}; {early})"
+        print(f"{name:10s} {len(mine):6d}  {tripped:44s} {left:9d}  {untouched:13d}")
+    if args.same_as:
+        old = {key(t): outcome(t) for t in read_trials(args.same_as)}
+        shared = [t for t in trials if key(t) in old]
+        same = sum(outcome(t) == old[key(t)] for t in shared)
+        print(f"{same} of the {len(shared)} trials both files ran ended alike")
+
+
+if __name__ == "__main__":
+    main()
