@@ -24,7 +24,7 @@ import torch
 from acp_drake.cli import exit_on_user_error
 from acp_drake.control.rotations import quat_to_matrix
 from acp_drake.policy.checkpoint import load_policy
-from acp_drake.policy.dataset import load_dataset
+from acp_drake.policy.dataset import at_or_before, load_dataset
 
 
 def world_up_in_tool(data, rows: np.ndarray, arm: int) -> np.ndarray:
@@ -33,9 +33,8 @@ def world_up_in_tool(data, rows: np.ndarray, arm: int) -> np.ndarray:
     for e, k in data._index[rows]:
         stream = data.episodes[e].arms[arm]
         lead = data.episodes[e].arms[0].time
-        j = min(np.searchsorted(stream.time, lead[0] + k * data.config.obs_dt + 1e-9,
-                                side="right") - 1, len(stream.time) - 1)
-        up.append(quat_to_matrix(stream.pose[max(j, 0), 3:])[2])
+        j = at_or_before(stream.time, np.array([lead[0] + k * data.config.obs_dt]))[0]
+        up.append(quat_to_matrix(stream.pose[j, 3:])[2])
     return np.array(up)
 
 

@@ -154,7 +154,7 @@ def load_episode(root, name: str, config: PolicyConfig, need_labels: bool,
     return Episode(name=name, arms=arms, camera_time=times, camera_rgb=rgb)
 
 
-def _at_or_before(times: NDArray, queries: NDArray) -> NDArray[np.int64]:
+def at_or_before(times: NDArray, queries: NDArray) -> NDArray[np.int64]:
     """Index of the last sample stamped at or before each query (the first one if none)."""
     idx = np.searchsorted(times, queries + TIME_TOL, side="right") - 1
     return np.clip(idx, 0, len(times) - 1)
@@ -177,7 +177,7 @@ class ACPDataset(torch.utils.data.Dataset):
             future = np.minimum(t[:, None] + dt * np.arange(1, cfg.horizon + 1), lead[-1])
             arm_actions, arm_poses, arm_end = [], [], []
             for arm in episode.arms:
-                i_past, i_future = _at_or_before(arm.time, past), _at_or_before(arm.time, future)
+                i_past, i_future = at_or_before(arm.time, past), at_or_before(arm.time, future)
                 observed = arm.pose[i_past[:, -1]]
                 labels = {}
                 if cfg.predicts_stiffness:
@@ -190,7 +190,7 @@ class ACPDataset(torch.utils.data.Dataset):
             poses.append(np.concatenate(arm_poses, axis=-1))
             wrench_end.append(np.stack(arm_end, axis=-1).astype(np.int64))
             frame_t = t[:, None] - dt * np.arange(cfg.n_obs_images)[::-1]
-            frames.append(np.stack([_at_or_before(ct, frame_t) for ct in episode.camera_time],
+            frames.append(np.stack([at_or_before(ct, frame_t) for ct in episode.camera_time],
                                    axis=1) if episode.camera_time else
                           np.zeros((len(t), 0, cfg.n_obs_images), np.int64))
         self._index = np.concatenate(index)
