@@ -3,9 +3,9 @@
     python -m acp_drake.evaluate --task flip|wipe --policy PATH|acp|acp_conv|stiff|compliant|all
         --scenarios all|NAME[,NAME] --trials N [--seed-base S] [--workers W] --out results.json
 
-Trial k of every scenario runs on seed S + k (default S = 1,000,000, far from the collection
-seeds, which count from 0), the same seeds for every policy. Writes one JSON file with every
-trial's summary and the table, and prints the table.
+Trial k of the task's i-th scenario runs on seed S + 10,000 i + k (default S = 1,000,000, far
+from the collection seeds, which count from 0), the same seeds for every policy. Writes one
+JSON file with every trial's summary and the table, and prints the table.
 """
 
 from __future__ import annotations
@@ -15,20 +15,22 @@ import math
 from pathlib import Path
 
 from acp_drake.cli import UserErrorParser, exit_on_user_error, write_atomically
-from acp_drake.config import FLIP_SCENARIOS, TASKS, WIPE_SCENARIOS
+from acp_drake.config import TASKS
 from acp_drake.errors import UserError
 from acp_drake.evaluation.policies import check_policy, resolve_policies
 from acp_drake.evaluation.runner import (
     DEFAULT_SEED_BASE,
     EVAL_DURATIONS,
+    SCENARIO_SEED_STRIDE,
+    SCENARIOS,
     plan_trials,
     run_trials,
     trial_scenario,
+    trial_seeds,
 )
 from acp_drake.evaluation.table import aggregate, format_table
 from acp_drake.policy.shipped import repo_relative
 
-SCENARIOS = {"wipe": WIPE_SCENARIOS, "flip": FLIP_SCENARIOS}
 MAX_SEED = 2**32 - 1  # the simulator's random generator takes 32-bit seeds
 
 
@@ -44,7 +46,8 @@ def make_parser() -> UserErrorParser:
     parser.add_argument("--scenarios", default="all", help="all or NAME[,NAME]")
     parser.add_argument("--trials", required=True, type=int, help="trials per scenario")
     parser.add_argument("--seed-base", type=int, default=DEFAULT_SEED_BASE,
-                        help=f"trial k uses this + k (default {DEFAULT_SEED_BASE})")
+                        help=f"trial k of the task's i-th scenario uses this + "
+                             f"{SCENARIO_SEED_STRIDE} i + k (default {DEFAULT_SEED_BASE})")
     parser.add_argument("--workers", type=int, default=2,
                         help="worker processes (0: run in this process)")
     parser.add_argument("--duration", type=float, default=None,
@@ -80,12 +83,13 @@ def main(argv: list[str] | None = None) -> None:
     """Entry point: check everything, run the trials, write and print the results."""
     parser = make_parser()
     args = parser.parse_args(argv)
-    if args.trials < 1:
-        parser.error(f"--trials must be at least 1, got {args.trials}")
+    if not 1 <= args.trials <= SCENARIO_SEED_STRIDE:
+        parser.error(f"--trials must lie in [1, {SCENARIO_SEED_STRIDE}], got {args.trials}")
     if args.workers < 0:
         parser.error(f"--workers must not be negative, got {args.workers}")
-    if not 0 <= args.seed_base <= MAX_SEED - args.trials + 1:
-        parser.error(f"--seed-base must lie in [0, {MAX_SEED - args.trials + 1}]")
+    highest_base = MAX_SEED - SCENARIO_SEED_STRIDE * len(SCENARIOS[args.task])
+    if not 0 <= args.seed_base <= highest_base:
+        parser.error(f"--seed-base must lie in [0, {highest_base}]")
     duration = EVAL_DURATIONS[args.task] if args.duration is None else args.duration
     if not duration > 0:
         parser.error(f"--duration must be positive, got {args.duration}")
@@ -93,7 +97,8 @@ def main(argv: list[str] | None = None) -> None:
         raise UserError(f"folder does not exist for {args.out}")
     scenarios = parse_scenarios(args.task, args.scenarios)
     policies = resolve_policies(args.task, args.policy)
-    seeds = range(args.seed_base, args.seed_base + args.trials)
+    seeds = [seed for s in scenarios for seed in trial_seeds(args.task, s, args.seed_base,
+                                                             args.trials)]
     for policy in policies:
         check_policy(policy, args.task, seeds)
     trials = plan_trials(args.task, policies, scenarios, args.trials, args.seed_base, duration)

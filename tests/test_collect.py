@@ -148,3 +148,23 @@ def test_collect_errors_are_one_line_with_status_2(tmp_path: Path, capsys) -> No
         stderr = capsys.readouterr().err
         assert exit_.value.code == 2, (name, stderr)
         assert message in stderr and len(stderr.strip().splitlines()) == 1, (name, stderr)
+
+
+def test_runs_of_several_scenarios_share_a_store_with_one_camera(tmp_path: Path) -> None:
+    """A second run (another scenario and seed) adds its episodes to the store; a run with
+    another camera is refused before any work, the store untouched."""
+    out = tmp_path / "flip.zarr"
+    common = {"task": "flip", "duration": 0.2, "scenario_text": TINY_CAMERA["flip"]}
+    collect(CollectParams(**common), out, 1, workers=0, keep_failures=True, progress=False)
+    pushes = CollectParams(**common, scenario="push_and_flip", seed=100)
+    report = collect(pushes, out, 2, workers=0, keep_failures=True, progress=False)
+    assert (report.stored, report.total) == (1, 2)
+    names = store.list_episodes(out)
+    assert [store.check_episode(out, n)["scenario"] for n in names] == ["train_items",
+                                                                         "push_and_flip"]
+    assert [store.check_episode(out, n)["seed"] for n in names] == [0, 100]
+    wider = CollectParams(task="flip", duration=0.2, seed=200,
+                          scenario_text="{flip: {camera: {size: [32, 32], fov_deg: 80}}}")
+    with pytest.raises(UserError, match="camera size, field of view"):
+        collect(wider, out, 3, workers=0, keep_failures=True, progress=False)
+    assert store.list_episodes(out) == names

@@ -15,7 +15,13 @@ from acp_drake.evaluation.policies import (
     resolve_policies,
     training_seeds,
 )
-from acp_drake.evaluation.runner import Trial, run_trials
+from acp_drake.evaluation.runner import (
+    SCENARIO_SEED_STRIDE,
+    Trial,
+    plan_trials,
+    run_trials,
+    trial_seeds,
+)
 from acp_drake.evaluation.stats import wilson_interval
 from acp_drake.evaluation.table import aggregate, format_table
 from acp_drake.policy.acp_policy import ACPPolicy
@@ -114,6 +120,23 @@ def test_training_seeds_from_the_checkpoint_or_its_store(tmp_path):
     assert training_seeds({"dataset": {}}) is None
 
 
+def test_every_scenario_draws_its_own_seeds_and_more_trials_extend_a_plan():
+    policies = [PolicyEntry("acp", "a.pt"), PolicyEntry("stiff", "s.pt")]
+    scenarios = ["small_mark", "perturb_before_contact"]
+    plan = plan_trials("wipe", policies, scenarios, 3, 1_000_000, 14.0)
+    assert len(plan) == 12
+    seeds = {s: {t.seed for t in plan if t.scenario == s and t.policy_name == "acp"}
+             for s in scenarios}
+    assert seeds["small_mark"] == {1_010_000, 1_010_001, 1_010_002}  # wipe's second scenario
+    assert not seeds["small_mark"] & seeds["perturb_before_contact"]
+    assert {t.seed for t in plan if t.policy_name == "stiff"} == set().union(*seeds.values())
+    longer = plan_trials("wipe", policies, scenarios, 5, 1_000_000, 14.0)
+    assert set(plan) <= set(longer)  # earlier trials are unchanged
+    assert list(trial_seeds("flip", "train_items", 7, 2)) == [7, 8]
+    with pytest.raises(ValueError):
+        trial_seeds("flip", "train_items", 0, SCENARIO_SEED_STRIDE + 1)
+
+
 def test_a_dead_trial_in_a_worker_is_a_counted_crash(tmp_path):
     missing = tmp_path / "missing.pt"
     trials = [Trial("flip", "ghost", str(missing), "train_items", 1_000_000, 0.3)]
@@ -166,6 +189,8 @@ def test_missing_shipped_policy_says_how_to_train_it(tmp_path, capsys, monkeypat
     (["--scenarios", "train_items,juggling"], "juggling"),
     (["--scenarios", "small_mark"], "small_mark"),  # a wipe scenario for flip
     (["--trials", "0"], "--trials"),
+    (["--trials", "10001"], "--trials"),
+    (["--seed-base", "4294967000"], "--seed-base"),
     (["--workers", "-1"], "--workers"),
     (["--policy", "bogus_variant"], "bogus_variant"),
     (["--task", "juggle"], "juggle"),

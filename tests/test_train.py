@@ -12,6 +12,7 @@ import torch
 import zarr
 
 from acp_drake.dataset.layout import DEFAULT_CAMERA_FOV_DEG, DEFAULT_CAMERA_MOUNT
+from acp_drake.errors import UserError
 from acp_drake.policy.acp_policy import ACPPolicy
 from acp_drake.policy.actions import VIRTUAL_TARGET_ENCODINGS, absolute_pose, decode_actions
 from acp_drake.policy.checkpoint import load_checkpoint, load_policy, save_checkpoint
@@ -256,3 +257,15 @@ def test_the_store_s_wrist_camera_becomes_the_policy_s(tmp_path):
     args = SimpleNamespace(config=None, task="flip", variant="acp", epochs=None)
     config = build_config(args, layout)
     assert config.camera_mount == mount and config.camera_fov_deg == 120.0
+
+
+def test_episodes_recorded_with_another_camera_are_refused(tmp_path):
+    """One policy runs with one camera: a store whose episodes used different mounts (two
+    collection runs with different camera settings) cannot train it."""
+    store = make_store(tmp_path / "demos.zarr", task="flip", episodes=3)
+    config = tiny_config("acp", "flip")
+    load_dataset(store, config, seed=0)  # all episodes had the default camera: fine
+    moved = [0.0, 0.06, 0.04, -0.64, 0.0, 3.1416]
+    zarr.open_group(str(store), mode="r+")["episode_0001"].attrs["camera_mount"] = moved
+    with pytest.raises(UserError, match="episode_0001 was recorded with camera mount"):
+        load_dataset(store, config, seed=0)

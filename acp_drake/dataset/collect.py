@@ -212,7 +212,7 @@ def collect(params: CollectParams, out: Path, episodes: int, *, workers: int = 2
     params = params.resolved()
     if not 0 <= episodes <= 10000 or workers < 0:
         raise UserError("--episodes must be in [0, 10000] and --workers not negative")
-    params.scenario_for(0)  # a bad scenario is the user's error, found before any work
+    scenario = params.scenario_for(0)  # a bad scenario is the user's error, before any work
     out = Path(out)
     root_attrs = store.create_store(out, params.task)
     key = params.key()
@@ -221,6 +221,8 @@ def collect(params: CollectParams, out: Path, episodes: int, *, workers: int = 2
     with store.store_lock(out):
         store.remove_temporaries(out)
         names = store.list_episodes(out)
+        if names:
+            _check_same_recording(out, names[0], scenario)
         runs = dict(root_attrs.get(layout.COLLECTION_ATTR, {}).get("runs", {}))
         done, record = _done_attempts(out, names, key, runs)
         record["params"] = dc.asdict(params)
@@ -244,6 +246,23 @@ def collect(params: CollectParams, out: Path, episodes: int, *, workers: int = 2
                          committer.failures, time.perf_counter() - start,
                          committer.stored >= missing, committer.sim_time_s,
                          committer.attempt_wall_s)
+
+
+def _check_same_recording(path: Path, name: str, scenario: Scenario) -> None:
+    """UserError unless `scenario` records what episode `name` of the store did (arms and
+    wrist cameras): a store may mix runs of several scenarios and seeds, but one policy
+    trains on it, with one camera."""
+    attrs = store.check_episode(path, name)
+    camera = getattr(scenario, scenario.task).camera
+    stored = (int(attrs["n_arms"]), list(attrs["camera_size"]),
+              float(attrs.get("camera_fov_deg", layout.DEFAULT_CAMERA_FOV_DEG)),
+              [float(v) for v in attrs.get("camera_mount", layout.DEFAULT_CAMERA_MOUNT)])
+    wanted = (len(scenario.arms), list(camera.size), float(camera.fov_deg),
+              [float(v) for v in camera.mount])
+    if stored != wanted:
+        fields = "arms, camera size, field of view [deg], mount"
+        raise UserError(f"{path} holds episodes recorded with ({fields}) = {stored}, this run "
+                        f"would record {wanted}; collect it into another store")
 
 
 class _Committer:

@@ -12,14 +12,25 @@ from collections.abc import Sequence
 
 from tqdm import tqdm
 
-from acp_drake.config import Scenario, default_scenario_file, load_scenario
+from acp_drake.config import (
+    FLIP_SCENARIOS,
+    WIPE_SCENARIOS,
+    Scenario,
+    default_scenario_file,
+    load_scenario,
+)
 from acp_drake.evaluation.policies import PolicyEntry
 from acp_drake.policy.shipped import repo_relative
 
 # Simulated seconds of an evaluation episode: the demonstrations' lengths.
 EVAL_DURATIONS = {"wipe": 14.0, "flip": 10.0}
-# Trial k uses seed DEFAULT_SEED_BASE + k: far above the collection seeds, which count from 0.
+SCENARIOS = {"wipe": WIPE_SCENARIOS, "flip": FLIP_SCENARIOS}
+# Trial k of the task's i-th scenario uses seed base + i * SCENARIO_SEED_STRIDE + k, the base by
+# default far above the collection seeds (which count from 0): every scenario draws its own
+# scenes (a perturbation scenario on the same seed would replay its base scenario's scene), and
+# more trials extend an evaluation without changing its earlier ones.
 DEFAULT_SEED_BASE = 1_000_000
+SCENARIO_SEED_STRIDE = 10_000
 
 
 @dc.dataclass(frozen=True)
@@ -34,12 +45,21 @@ class Trial:
     duration: float
 
 
+def trial_seeds(task: str, scenario: str, seed_base: int, trials: int) -> range:
+    """The seeds of a scenario's trials 0 ... trials - 1 (see SCENARIO_SEED_STRIDE)."""
+    if trials > SCENARIO_SEED_STRIDE:
+        raise ValueError(f"at most {SCENARIO_SEED_STRIDE} trials per scenario, got {trials}")
+    first = seed_base + SCENARIO_SEED_STRIDE * SCENARIOS[task].index(scenario)
+    return range(first, first + trials)
+
+
 def plan_trials(task: str, policies: Sequence[PolicyEntry], scenarios: Sequence[str],
                 trials: int, seed_base: int, duration: float) -> list[Trial]:
-    """Every policy on every scenario with seeds seed_base ... seed_base + trials - 1: all
-    policies see the same seeds, so their results are paired."""
-    return [Trial(task, p.name, str(p.path), s, seed_base + k, duration)
-            for p in policies for s in scenarios for k in range(trials)]
+    """Every policy on every scenario's trial_seeds: all policies see the same seeds, so their
+    results are paired."""
+    return [Trial(task, p.name, str(p.path), s, seed, duration)
+            for p in policies for s in scenarios
+            for seed in trial_seeds(task, s, seed_base, trials)]
 
 
 def trial_scenario(trial: Trial) -> Scenario:
