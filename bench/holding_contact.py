@@ -1,0 +1,87 @@
+"""How the demonstrations' holding hand meets the vase: the speed and force of its arrival.
+
+    python bench/holding_contact.py DATA.zarr [--arm 1] [--fast 0.2]
+
+For each episode of a wiping store, finds the holding arm's fastest move after the first
+0.3 s (which hold the start's transients): the stretch around its peak speed in which the
+sponge moves faster than `--fast` m/s. Prints the quartiles over episodes of when that move
+began, how far it went, its peak speed, and the peak wrist force (averaged over 10 ms, as the
+protective stop filters it) from its start to 0.3 s after its end. A policy imitates what it is
+shown: a hand that lunges the last centimetres into the vase teaches a lunge whose depth the
+policy must guess from its camera.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import zarr
+
+from acp_drake.cli import exit_on_user_error
+from acp_drake.errors import UserError
+
+SETTLE_S = 0.3  # the move is looked for after this [s]
+FILTER_S = 0.01  # the protective stop's force average [s]
+
+
+def fastest_move(time: np.ndarray, pose: np.ndarray, wrench_time: np.ndarray,
+                 wrench: np.ndarray, fast: float) -> tuple[float, float, float, float]:
+    """(start [s], length [m], peak speed [m/s], peak force [N]) of one arm's fastest move."""
+    speed = np.linalg.norm(np.diff(pose[:, :3], axis=0), axis=1) / np.diff(time)
+    speed[time[1:] <= SETTLE_S] = 0.0
+    peak = int(np.argmax(speed))
+    start = peak
+    while start > 0 and speed[start - 1] > fast:
+        start -= 1
+    end = peak
+    while end + 1 < len(speed) and speed[end + 1] > fast:
+        end += 1
+    length = float(np.linalg.norm(pose[end + 1, :3] - pose[start, :3]))
+    dt = float(np.median(np.diff(wrench_time)))
+    window = max(1, round(FILTER_S / dt))
+    kernel = np.ones(window) / window
+    smooth = np.stack([np.convolve(c, kernel, "same") for c in wrench[:, :3].T], axis=1)
+    force = np.linalg.norm(smooth, axis=1)
+    a, b = np.searchsorted(wrench_time, [time[start], time[end + 1] + 0.3])
+    return float(time[start]), length, float(speed[peak]), float(force[a:b].max())
+
+
+@exit_on_user_error
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("data", help="a wiping store, PATH.zarr")
+    parser.add_argument("--arm", type=int, default=1, help="the holding arm (default 1)")
+    parser.add_argument("--fast", type=float, default=0.2, help="a move's speed [m/s]")
+    args = parser.parse_args()
+    try:
+        root = zarr.open_group(args.data, mode="r")
+    except Exception:
+        raise UserError(f"{args.data} is not a zarr store") from None
+    names = sorted(k for k in root.group_keys() if k.startswith("episode_"))
+    rows = []
+    for name in names:
+        key = f"robot{args.arm}"
+        if key not in root[name]:
+            raise UserError(f"{args.data}: {name} has no arm {args.arm}")
+        arm = root[name][key]
+        rows.append(fastest_move(np.asarray(arm["time"][...], float),
+                                 np.asarray(arm["pose"][...], float),
+                                 np.asarray(arm["wrench_time"][...], float),
+                                 np.asarray(arm["wrench"][...], float), args.fast))
+    if not rows:
+        raise UserError(f"{args.data} holds no episodes")
+    table = np.array(rows)
+    print(f"{args.data}: arm {args.arm}'s fastest move (above {args.fast:g} m/s, after "
+          f"{SETTLE_S} s) in {len(rows)} episodes; quartiles 25/50/75 %")
+    labels = ("started [s]", "length [cm]", "peak speed [m/s]",
+              "peak force until 0.3 s after [N]")
+    scale = (1.0, 100.0, 1.0, 1.0)
+    for column, (label, factor) in enumerate(zip(labels, scale, strict=True)):
+        q = np.percentile(table[:, column] * factor, [25, 50, 75])
+        print(f"  {label:34s} {q[0]:7.2f} {q[1]:7.2f} {q[2]:7.2f}   "
+              f"(max {table[:, column].max() * factor:.2f})")
+
+
+if __name__ == "__main__":
+    main()
