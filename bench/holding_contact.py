@@ -14,11 +14,13 @@ policy must guess from its camera.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import numpy as np
 import zarr
 
 from acp_drake.cli import exit_on_user_error
+from acp_drake.dataset import store
 from acp_drake.errors import UserError
 
 SETTLE_S = 0.3  # the move is looked for after this [s]
@@ -54,11 +56,9 @@ def main() -> None:
     parser.add_argument("--arm", type=int, default=1, help="the holding arm (default 1)")
     parser.add_argument("--fast", type=float, default=0.2, help="a move's speed [m/s]")
     args = parser.parse_args()
-    try:
-        root = zarr.open_group(args.data, mode="r")
-    except Exception:
-        raise UserError(f"{args.data} is not a zarr store") from None
-    names = sorted(k for k in root.group_keys() if k.startswith("episode_"))
+    store.open_store(Path(args.data))  # a UserError unless it is a dataset
+    names = store.list_episodes(Path(args.data))
+    root = zarr.open_group(args.data, mode="r")
     rows = []
     for name in names:
         key = f"robot{args.arm}"
