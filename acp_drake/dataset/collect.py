@@ -254,9 +254,7 @@ def _check_same_recording(path: Path, name: str, scenario: Scenario) -> None:
     trains on it, with one camera."""
     attrs = store.check_episode(path, name)
     camera = getattr(scenario, scenario.task).camera
-    stored = (int(attrs["n_arms"]), list(attrs["camera_size"]),
-              float(attrs.get("camera_fov_deg", layout.DEFAULT_CAMERA_FOV_DEG)),
-              [float(v) for v in attrs.get("camera_mount", layout.DEFAULT_CAMERA_MOUNT)])
+    stored = (int(attrs["n_arms"]), list(attrs["camera_size"]), *layout.recorded_camera(attrs))
     wanted = (len(scenario.arms), list(camera.size), float(camera.fov_deg),
               [float(v) for v in camera.mount])
     if stored != wanted:

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
-from acp_drake.dataset.layout import DEFAULT_CAMERA_FOV_DEG, DEFAULT_CAMERA_MOUNT
+from acp_drake.dataset.layout import recorded_camera
 from acp_drake.errors import UserError
 from acp_drake.policy.actions import encode_actions, pose_features
 from acp_drake.policy.config import PolicyConfig
@@ -246,11 +246,9 @@ def store_layout(root, name: str) -> dict:
     n_arms = sum(1 for k in group.group_keys() if re.match(r"^robot\d+$", k))
     n_cameras = sum(1 for k in group.group_keys() if re.match(r"^camera\d+$", k))
     size = list(group["camera0/rgb"].shape[1:3]) if n_cameras else None
+    fov_deg, mount = recorded_camera(group.attrs)
     return {"n_arms": int(group.attrs.get("n_arms", n_arms)), "n_cameras": n_cameras,
-            "image_size": size,
-            "camera_fov_deg": float(group.attrs.get("camera_fov_deg", DEFAULT_CAMERA_FOV_DEG)),
-            "camera_mount": [float(v) for v in group.attrs.get("camera_mount",
-                                                               DEFAULT_CAMERA_MOUNT)]}
+            "image_size": size, "camera_fov_deg": fov_deg, "camera_mount": mount}
 
 
 def load_dataset(path: str | Path, config: PolicyConfig, seed: int,
