@@ -191,6 +191,11 @@ class WipeTaskConfig:
     # The teacher: pressing force range [N] and stroke speed range [m/s] (drawn per episode).
     press_force: list[float] = dc.field(default_factory=lambda: [3.0, 8.0])
     hold_force: float = 6.0
+    # The holding hand's way in from its standoff, 6 cm off the vase. False: its hold spring
+    # is set at once and pulls it across the gap (about 1 m/s, 17 N on arrival), as in the
+    # shipped policies' demonstrations. True: it moves in at the approach's pace until its
+    # sponge touches, and only then holds (its contact comes about 1.1 s later).
+    calm_hold_touch: bool = False
     # The wiping hand leaves its start pose this long after the episode starts [s]. A wait
     # at the start taught the policy to stay there: its observations do not change while it
     # waits, so nothing tells the policy when to go.

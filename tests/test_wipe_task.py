@@ -23,8 +23,11 @@ from acp_drake.systems.object_push import ObjectPush
 from acp_drake.tasks.vase import VaseShape, make_grid
 from acp_drake.tasks.wipe import draw_scene
 from acp_drake.tasks.wipe_teacher import (
+    APPROACH_LEAD,
     CLEAN_HALF_BAND,
     MAX_FACING_ANGLE,
+    STANDOFF,
+    TOUCH_LEAD,
     HoldPlan,
     VaseSurface,
     WipePlan,
@@ -180,6 +183,46 @@ def test_a_users_own_vase_replaces_the_random_one():
                         scenario_text="{wipe: {vase_radii: [0.06, 0.07]}}")
     with pytest.raises(UserError, match="vase_radii.*3 control radii"):
         draw_scene(bad.wipe, np.random.default_rng(0))
+
+
+def test_holder_moves_in_at_the_approach_pace_and_holds_where_it_touches():
+    shape = VaseShape(height=0.22, radii=(0.07, 0.07, 0.07))
+    plan = HoldPlan(VaseSurface(shape, 0), theta=math.pi / 2, z=0.1, force=6.0, on_force=0.8,
+                    calm=True)
+    state = plan.initial_state()
+
+    def obs(t: float, y: float, force: float) -> SimpleNamespace:
+        return SimpleNamespace(time=t, X_WT=RigidTransform([0.0, y, 0.1]),
+                               contact_force_W=np.array([0.0, -force, 0.0]),
+                               body_poses=[RigidTransform()])
+
+    state, _ = plan.step(state, obs(0.0, 0.07 + STANDOFF, 0.0))  # at the standoff: touch
+    assert state[0] == HoldPlan.TOUCH
+    for y, lead in ((0.07 + STANDOFF, APPROACH_LEAD), (0.08, TOUCH_LEAD)):
+        state, target = plan.step(state, obs(0.1, y, 0.0))  # no lunge at the hold point
+        assert state[0] == HoldPlan.TOUCH
+        np.testing.assert_allclose(target.position, [0.0, y - lead, 0.1], atol=1e-9)
+    state, target = plan.step(state, obs(0.2, 0.0705, 2.0))  # touched: hold just inside
+    assert state[0] == HoldPlan.PRESS
+    np.testing.assert_allclose(target.position, [0.0, 0.07 - HoldPlan.HOLD_DEPTH, 0.1],
+                               atol=1e-9)
+    state = plan.initial_state()
+    state[0], state[4] = HoldPlan.TOUCH, 0.0
+    state, _ = plan.step(state, obs(HoldPlan.TOUCH_TIMEOUT + 0.1, 0.08, 0.0))
+    assert state[0] == HoldPlan.PRESS  # a touch that never feels the vase holds anyway
+
+
+def test_holder_without_calm_touch_sets_its_hold_spring_at_the_standoff():
+    shape = VaseShape(height=0.22, radii=(0.07, 0.07, 0.07))
+    plan = HoldPlan(VaseSurface(shape, 0), theta=math.pi / 2, z=0.1, force=6.0, on_force=0.8)
+    obs = SimpleNamespace(time=0.5, X_WT=RigidTransform([0.0, 0.07 + STANDOFF, 0.1]),
+                          contact_force_W=np.zeros(3), body_poses=[RigidTransform()])
+    state, _ = plan.step(plan.initial_state(), obs)
+    assert state[0] == HoldPlan.PRESS
+    state, target = plan.step(state, obs)
+    np.testing.assert_allclose(target.position, [0.0, 0.07 - HoldPlan.HOLD_DEPTH, 0.1],
+                               atol=1e-9)
+    assert target.stiffness == HoldPlan.HOLD_STIFFNESS
 
 
 def test_holder_grips_again_where_a_knocked_vase_stands():

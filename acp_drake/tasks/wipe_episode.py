@@ -212,7 +212,8 @@ def _add_teacher(builder, scene: WipeScene, station: Station, surface: VaseSurfa
                  off_force=cfg.contact_off_force,
                  home=station.arms[WIPER].X_WT0.translation()),
         HoldPlan(surface, theta=math.pi / 2 - yaw, z=0.45 * scene.shape.height,
-                 force=cfg.hold_force, on_force=cfg.contact_on_force),
+                 force=cfg.hold_force, on_force=cfg.contact_on_force,
+                 calm=cfg.calm_hold_touch),
     ]
     hands = []
     for i, arm in enumerate(station.arms):

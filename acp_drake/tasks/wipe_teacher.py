@@ -127,19 +127,24 @@ def _approach(p_tool: np.ndarray, goal: np.ndarray, lead: float = APPROACH_LEAD)
 class HoldPlan:
     """The holding hand: approach the vase's side at mid height, then hold the sponge there
     firmly (a stiff hand at a spot just inside the surface where the vase first stood, plus a
-    light push), so that the vase is clamped between the two sponges."""
+    light push), so that the vase is clamped between the two sponges.
 
-    # phase (0 approach, 1 press), the hold point in world (3), when contact was last felt
+    From the standoff, a `calm` hand moves in at the approach's pace until the sponge touches
+    before it holds; otherwise the hold spring is set at once and pulls the hand across the gap.
+    """
+
+    # phase (approach, touch, press), the hold point in world (3), when contact was last felt
     state_size = 5
-    APPROACH, PRESS = 0, 1
+    APPROACH, TOUCH, PRESS = 0, 1, 2
     HOLD_STIFFNESS = 600.0  # [N/m], along the normal too
     HOLD_DEPTH = 0.003  # the hold point lies this far inside the surface [m]
     REGRIP_TIME = 0.3  # no contact for this long [s]: hold again where the vase is now
+    TOUCH_TIMEOUT = 3.0  # a touch that feels nothing for this long holds anyway [s]
 
     def __init__(self, surface: VaseSurface, theta: float, z: float, force: float,
-                 on_force: float) -> None:
+                 on_force: float, calm: bool = False) -> None:
         self._surface, self._theta, self._z = surface, theta, z
-        self._force, self._on = force, on_force
+        self._force, self._on, self._calm = force, on_force, calm
 
     def initial_state(self) -> np.ndarray:
         return np.zeros(self.state_size)
@@ -148,18 +153,34 @@ class HoldPlan:
         p, n, up = self._surface.frame(obs.body_poses, self._theta, self._z)
         R = tool_rotation_facing(n, up)
         p_tool = obs.X_WT.translation()
+        touching = float(np.linalg.norm(obs.contact_force_W)) > self._on
         if state[0] == self.APPROACH:
             pre = p + STANDOFF * n
             if np.linalg.norm(p_tool - pre) < 0.01:
-                state[0] = self.PRESS
-                state[1:4] = p - self.HOLD_DEPTH * n
-                state[4] = obs.time
+                state[0], state[4] = self.TOUCH, obs.time
+                if not self._calm:  # hold at once: the spring pulls the hand in
+                    state[0] = self.PRESS
+                    state[1:4] = p - self.HOLD_DEPTH * n
             return state, HandTarget(position=_approach(p_tool, pre), rotation=R,
                                      stiffness=FREE_STIFFNESS, damping=FREE_DAMPING)
+        if state[0] == self.TOUCH:
+            # In at the approach's pace, slower over the last TOUCH_SLOW_ZONE, like the wiping
+            # hand's touch (the spring set at the hold point from the standoff pulls the hand
+            # 7 cm at about 1 m/s into the vase: 17 N at first contact).
+            if touching or obs.time - state[4] > self.TOUCH_TIMEOUT:
+                state[0], state[4] = self.PRESS, obs.time
+                state[1:4] = p - self.HOLD_DEPTH * n
+            else:
+                near = (p_tool - p) @ n < TOUCH_SLOW_ZONE
+                goal = p - self.HOLD_DEPTH * n
+                return state, HandTarget(
+                    position=_approach(p_tool, goal, TOUCH_LEAD if near else APPROACH_LEAD),
+                    rotation=R, normal=-n, normal_force=1.0, stiffness=FREE_STIFFNESS,
+                    stiffness_normal=NORMAL_STIFFNESS * 4, damping=FREE_DAMPING)
         # The hold point itself, not a capped reach towards it: the hand resists the vase
         # being dragged away by the wiping arm with a force that grows with the drift. A vase
         # knocked out of the hand (no contact for REGRIP_TIME) is held again where it stands.
-        if float(np.linalg.norm(obs.contact_force_W)) > self._on:
+        if touching:
             state[4] = obs.time
         elif obs.time - state[4] > self.REGRIP_TIME:
             state[1:4] = p - self.HOLD_DEPTH * n
