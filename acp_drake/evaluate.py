@@ -26,7 +26,6 @@ from acp_drake.evaluation.runner import (
     plan_trials,
     run_trials,
     trial_scenario,
-    trial_seeds,
 )
 from acp_drake.evaluation.table import aggregate, format_table
 from acp_drake.policy.shipped import repo_relative
@@ -97,11 +96,10 @@ def main(argv: list[str] | None = None) -> None:
         raise UserError(f"folder does not exist for {args.out}")
     scenarios = parse_scenarios(args.task, args.scenarios)
     policies = resolve_policies(args.task, args.policy)
-    seeds = [seed for s in scenarios for seed in trial_seeds(args.task, s, args.seed_base,
-                                                             args.trials)]
+    trials = plan_trials(args.task, policies, scenarios, args.trials, args.seed_base, duration)
+    seeds = {t.seed for t in trials}
     for policy in policies:
         check_policy(policy, args.task, seeds)
-    trials = plan_trials(args.task, policies, scenarios, args.trials, args.seed_base, duration)
     for trial in {(t.policy_name, t.scenario): t for t in trials}.values():
         trial_scenario(trial)  # a bad scenario is the user's error, before any trial runs
 

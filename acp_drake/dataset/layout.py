@@ -63,6 +63,9 @@ LABELS_ATTR = "labels"
 # z [m], roll, pitch, yaw [rad]); stores recorded before their attrs named it used these.
 DEFAULT_CAMERA_FOV_DEG = 100.0
 DEFAULT_CAMERA_MOUNT = (0.06, 0.0, 0.04, -0.64, 0.0, math.pi / 2)
+COLLECTION_ATTR = "collection"
+
+ROW_CHUNK = 16384  # samples per chunk of the low-dimensional streams
 
 
 def recorded_camera(attrs) -> tuple[float, list[float]]:
@@ -70,9 +73,6 @@ def recorded_camera(attrs) -> tuple[float, list[float]]:
     predates them."""
     return (float(attrs.get("camera_fov_deg", DEFAULT_CAMERA_FOV_DEG)),
             [float(v) for v in attrs.get("camera_mount", DEFAULT_CAMERA_MOUNT)])
-COLLECTION_ATTR = "collection"
-
-ROW_CHUNK = 16384  # samples per chunk of the low-dimensional streams
 
 
 def episode_name(index: int) -> str:

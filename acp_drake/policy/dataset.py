@@ -152,12 +152,11 @@ def load_episode(root, name: str, config: PolicyConfig, need_labels: bool,
             raise UserError(f"{path}: {name}/camera{c} has frames {frames.shape[1:3]}, the "
                             f"policy expects {tuple(config.image_size)} (height, width)")
     if config.n_cameras:  # a policy runs with one camera: its episodes must share it
-        layout = store_layout(root, name)
-        if (not np.allclose(layout["camera_mount"], config.camera_mount)
-                or not np.isclose(layout["camera_fov_deg"], config.camera_fov_deg)):
-            raise UserError(f"{path}: {name} was recorded with camera mount "
-                            f"{layout['camera_mount']} and field of view "
-                            f"{layout['camera_fov_deg']} deg, the policy's are "
+        fov_deg, mount = recorded_camera(root[name].attrs)
+        if (not np.allclose(mount, config.camera_mount)
+                or not np.isclose(fov_deg, config.camera_fov_deg)):
+            raise UserError(f"{path}: {name} was recorded with camera mount {mount} and field "
+                            f"of view {fov_deg} deg, the policy's are "
                             f"{list(config.camera_mount)} and {config.camera_fov_deg} deg")
     return Episode(name=name, arms=arms, camera_time=times, camera_rgb=rgb)
 

@@ -153,6 +153,7 @@ class HoldPlan:
         p, n, up = self._surface.frame(obs.body_poses, self._theta, self._z)
         R = tool_rotation_facing(n, up)
         p_tool = obs.X_WT.translation()
+        hold_here = p - self.HOLD_DEPTH * n  # a hold point where the vase stands now
         touching = float(np.linalg.norm(obs.contact_force_W)) > self._on
         if state[0] == self.APPROACH:
             pre = p + STANDOFF * n
@@ -160,7 +161,7 @@ class HoldPlan:
                 state[0], state[4] = self.TOUCH, obs.time
                 if not self._calm:  # hold at once: the spring pulls the hand in
                     state[0] = self.PRESS
-                    state[1:4] = p - self.HOLD_DEPTH * n
+                    state[1:4] = hold_here
             return state, HandTarget(position=_approach(p_tool, pre), rotation=R,
                                      stiffness=FREE_STIFFNESS, damping=FREE_DAMPING)
         if state[0] == self.TOUCH:
@@ -169,12 +170,11 @@ class HoldPlan:
             # 7 cm at about 1 m/s into the vase: 17 N at first contact).
             if touching or obs.time - state[4] > self.TOUCH_TIMEOUT:
                 state[0], state[4] = self.PRESS, obs.time
-                state[1:4] = p - self.HOLD_DEPTH * n
+                state[1:4] = hold_here
             else:
                 near = (p_tool - p) @ n < TOUCH_SLOW_ZONE
-                goal = p - self.HOLD_DEPTH * n
                 return state, HandTarget(
-                    position=_approach(p_tool, goal, TOUCH_LEAD if near else APPROACH_LEAD),
+                    position=_approach(p_tool, hold_here, TOUCH_LEAD if near else APPROACH_LEAD),
                     rotation=R, normal=-n, normal_force=1.0, stiffness=FREE_STIFFNESS,
                     stiffness_normal=NORMAL_STIFFNESS * 4, damping=FREE_DAMPING)
         # The hold point itself, not a capped reach towards it: the hand resists the vase
@@ -183,7 +183,7 @@ class HoldPlan:
         if touching:
             state[4] = obs.time
         elif obs.time - state[4] > self.REGRIP_TIME:
-            state[1:4] = p - self.HOLD_DEPTH * n
+            state[1:4] = hold_here
             state[4] = obs.time
         hold = state[1:4]
         return state, HandTarget(position=hold.copy(), rotation=R, normal=-n,
