@@ -196,6 +196,10 @@ class WipeTaskConfig:
     # shipped policies' demonstrations. True: it moves in at the approach's pace until its
     # sponge touches, and only then holds (its contact comes about 1.1 s later).
     calm_hold_touch: bool = False
+    # A calm touch leads the hand by this much [m] (the approach's lead: about 0.1 m/s), and
+    # by the wiping touch's 2 mm within `hold_touch_slow_zone` of the vase [m] (0: never).
+    hold_touch_lead: float = 0.005
+    hold_touch_slow_zone: float = 0.02
     # The wiping hand leaves its start pose this long after the episode starts [s]. A wait
     # at the start taught the policy to stay there: its observations do not change while it
     # waits, so nothing tells the policy when to go.
@@ -334,6 +338,12 @@ class Scenario:
         if self.wipe.scenario not in WIPE_SCENARIOS:
             raise UserError(f"unknown wipe scenario {self.wipe.scenario!r} (choose from "
                             f"{', '.join(WIPE_SCENARIOS)})")
+        if self.wipe.hold_touch_lead <= 0:
+            raise UserError(f"wipe.hold_touch_lead must be positive, got "
+                            f"{self.wipe.hold_touch_lead}")
+        if self.wipe.hold_touch_slow_zone < 0:
+            raise UserError(f"wipe.hold_touch_slow_zone must not be negative, got "
+                            f"{self.wipe.hold_touch_slow_zone}")
         if self.wipe.wiper_start_time < 0:
             raise UserError(f"wipe.wiper_start_time must not be negative, got "
                             f"{self.wipe.wiper_start_time}")

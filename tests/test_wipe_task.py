@@ -210,6 +210,12 @@ def test_holder_moves_in_at_the_approach_pace_and_holds_where_it_touches():
     state[0], state[4] = HoldPlan.TOUCH, 0.0
     state, _ = plan.step(state, obs(HoldPlan.TOUCH_TIMEOUT + 0.1, 0.08, 0.0))
     assert state[0] == HoldPlan.PRESS  # a touch that never feels the vase holds anyway
+    brisk = HoldPlan(VaseSurface(shape, 0), theta=math.pi / 2, z=0.1, force=6.0, on_force=0.8,
+                     calm=True, lead=0.015, slow_zone=0.0)  # its own lead all the way in
+    state, _ = brisk.step(brisk.initial_state(), obs(0.0, 0.07 + STANDOFF, 0.0))
+    state, target = brisk.step(state, obs(0.1, 0.085, 0.0))
+    assert state[0] == HoldPlan.TOUCH
+    np.testing.assert_allclose(target.position, [0.0, 0.085 - 0.015, 0.1], atol=1e-9)
 
 
 def test_holder_without_calm_touch_sets_its_hold_spring_at_the_standoff():
@@ -277,6 +283,11 @@ def test_the_wiping_hand_sets_off_at_its_start_time():
     with pytest.raises(UserError, match="wiper_start_time must not be negative"):
         load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml",
                       scenario_text="{wipe: {wiper_start_time: -1}}")
+    for text, problem in (("hold_touch_slow_zone: -0.01", "slow_zone must not be negative"),
+                          ("hold_touch_lead: 0", "hold_touch_lead must be positive")):
+        with pytest.raises(UserError, match=problem):
+            load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml",
+                          scenario_text=f"{{wipe: {{{text}}}}}")
 
 
 def test_no_wipe_is_counted_before_the_sponge_touches_the_vase():

@@ -213,7 +213,8 @@ def _add_teacher(builder, scene: WipeScene, station: Station, surface: VaseSurfa
                  home=station.arms[WIPER].X_WT0.translation()),
         HoldPlan(surface, theta=math.pi / 2 - yaw, z=0.45 * scene.shape.height,
                  force=cfg.hold_force, on_force=cfg.contact_on_force,
-                 calm=cfg.calm_hold_touch),
+                 calm=cfg.calm_hold_touch, lead=cfg.hold_touch_lead,
+                 slow_zone=cfg.hold_touch_slow_zone),
     ]
     hands = []
     for i, arm in enumerate(station.arms):

@@ -129,8 +129,9 @@ class HoldPlan:
     firmly (a stiff hand at a spot just inside the surface where the vase first stood, plus a
     light push), so that the vase is clamped between the two sponges.
 
-    From the standoff, a `calm` hand moves in at the approach's pace until the sponge touches
-    before it holds; otherwise the hold spring is set at once and pulls the hand across the gap.
+    From the standoff, a `calm` hand moves in (its target `lead` ahead, TOUCH_LEAD within
+    `slow_zone` of the surface) until the sponge touches, and only then holds; otherwise the
+    hold spring is set at once and pulls the hand across the gap.
     """
 
     # phase (approach, touch, press), the hold point in world (3), when contact was last felt
@@ -142,9 +143,11 @@ class HoldPlan:
     TOUCH_TIMEOUT = 3.0  # a touch that feels nothing for this long holds anyway [s]
 
     def __init__(self, surface: VaseSurface, theta: float, z: float, force: float,
-                 on_force: float, calm: bool = False) -> None:
+                 on_force: float, calm: bool = False, lead: float = APPROACH_LEAD,
+                 slow_zone: float = TOUCH_SLOW_ZONE) -> None:
         self._surface, self._theta, self._z = surface, theta, z
         self._force, self._on, self._calm = force, on_force, calm
+        self._lead, self._slow_zone = lead, slow_zone
 
     def initial_state(self) -> np.ndarray:
         return np.zeros(self.state_size)
@@ -165,16 +168,16 @@ class HoldPlan:
             return state, HandTarget(position=_approach(p_tool, pre), rotation=R,
                                      stiffness=FREE_STIFFNESS, damping=FREE_DAMPING)
         if state[0] == self.TOUCH:
-            # In at the approach's pace, slower over the last TOUCH_SLOW_ZONE, like the wiping
+            # In with the target `lead` ahead, TOUCH_LEAD over the last slow_zone, like the wiping
             # hand's touch (the spring set at the hold point from the standoff pulls the hand
             # 7 cm at about 1 m/s into the vase: 17 N at first contact).
             if touching or obs.time - state[4] > self.TOUCH_TIMEOUT:
                 state[0], state[4] = self.PRESS, obs.time
                 state[1:4] = hold_here
             else:
-                near = (p_tool - p) @ n < TOUCH_SLOW_ZONE
+                near = (p_tool - p) @ n < self._slow_zone
                 return state, HandTarget(
-                    position=_approach(p_tool, hold_here, TOUCH_LEAD if near else APPROACH_LEAD),
+                    position=_approach(p_tool, hold_here, TOUCH_LEAD if near else self._lead),
                     rotation=R, normal=-n, normal_force=1.0, stiffness=FREE_STIFFNESS,
                     stiffness_normal=NORMAL_STIFFNESS * 4, damping=FREE_DAMPING)
         # The hold point itself, not a capped reach towards it: the hand resists the vase
