@@ -218,6 +218,14 @@ def test_holder_moves_in_at_the_approach_pace_and_holds_where_it_touches():
     np.testing.assert_allclose(target.position, [0.0, 0.085 - 0.015, 0.1], atol=1e-9)
 
 
+def test_a_calm_touch_refuses_a_lead_or_slow_zone_out_of_range():
+    for text, problem in (("hold_touch_slow_zone: -0.01", "slow_zone must not be negative"),
+                          ("hold_touch_lead: 0", "hold_touch_lead must be positive")):
+        with pytest.raises(UserError, match=problem):
+            load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml",
+                          scenario_text=f"{{wipe: {{{text}}}}}")
+
+
 def test_holder_without_calm_touch_sets_its_hold_spring_at_the_standoff():
     shape = VaseShape(height=0.22, radii=(0.07, 0.07, 0.07))
     plan = HoldPlan(VaseSurface(shape, 0), theta=math.pi / 2, z=0.1, force=6.0, on_force=0.8)
@@ -283,11 +291,6 @@ def test_the_wiping_hand_sets_off_at_its_start_time():
     with pytest.raises(UserError, match="wiper_start_time must not be negative"):
         load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml",
                       scenario_text="{wipe: {wiper_start_time: -1}}")
-    for text, problem in (("hold_touch_slow_zone: -0.01", "slow_zone must not be negative"),
-                          ("hold_touch_lead: 0", "hold_touch_lead must be positive")):
-        with pytest.raises(UserError, match=problem):
-            load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml",
-                          scenario_text=f"{{wipe: {{{text}}}}}")
 
 
 def test_no_wipe_is_counted_before_the_sponge_touches_the_vase():
