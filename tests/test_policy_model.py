@@ -260,6 +260,8 @@ def test_config_presets_and_validation():
         PolicyConfig().for_variant("soft")
     with pytest.raises(UserError, match="execute_steps"):
         dc.replace(PolicyConfig(), execute_steps=17).validate()
+    with pytest.raises(UserError, match="image_stride"):
+        dc.replace(PolicyConfig(), image_stride=0).validate()
 
 
 def test_frame_token_cache_changes_nothing_but_the_cost():

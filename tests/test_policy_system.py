@@ -139,6 +139,19 @@ def test_executes_a_plan_and_replans_at_the_configured_step():
     assert np.allclose(first["poses"][0, :, 0], 0.5)
 
 
+def test_a_strided_image_history_keeps_every_tick_and_shows_every_stride_th():
+    fake = FakePolicy()
+    system = PolicySystem(fake, arm_names=["arm"], execute_steps=4, image_size=(32, 32),
+                          n_obs_images=3, image_stride=3, tick_offset=0.0)
+    simulator, _, _ = build(system, 6 * 30 * 17)
+    outputs(system, simulator, 1.25)  # plans at 0, 0.4, 0.8 and 1.2 s
+    frames = [list(obs["images"][0, :, 0, 0, 0]) for obs in fake.observations]
+    # Before the history fills, the first frame stands in for the older ones (as in training).
+    assert frames == [[0, 0, 0], [0, 1, 4], [2, 5, 8], [6, 9, 12]]
+    with pytest.raises(ValueError, match="image_stride"):
+        PolicySystem(fake, arm_names=["arm"], image_stride=0)
+
+
 def test_continuous_at_every_replan_and_waypoints_on_the_tick():
     system = PolicySystem(FakePolicy(), arm_names=["arm"], execute_steps=3, image_size=(32, 32),
                           tick_offset=0.0)

@@ -174,6 +174,19 @@ def test_dataset_samples_line_up_in_time(tmp_path, encoding):
     assert np.allclose(absolute_pose([0, 0, 0, 1, 0, 0, 0], arm.pose[i_t]), arm.pose[i_t])
 
 
+def test_a_strided_image_history_reaches_back_to_the_first_frame(tmp_path):
+    """image_stride 5 with 3 frames: t, t - 0.5 and t - 1.0 s, the first frame before 0 s."""
+    store = make_store(tmp_path / "d.zarr", task="wipe", episodes=2, duration=2.0)
+    config = tiny_config("stiff", "wipe", train=tiny_config().train, n_obs_images=3,
+                         image_stride=5)
+    config.train.val_fraction = 0.5
+    train, _, _ = load_dataset(store, config, seed=0)
+    rgb = train.episodes[0].camera_rgb[0]
+    for i, want in ((0, [0, 0, 0]), (7, [0, 2, 7]), (15, [5, 10, 15])):
+        got = np.moveaxis(train[i]["image"][0], 1, -1)  # camera 0, (T, H, W, 3)
+        assert np.array_equal(got, rgb[want]), i
+
+
 def run_train(capsys, *args) -> tuple[int, str]:
     """main(args) in-process: (exit status, stderr)."""
     try:

@@ -94,7 +94,7 @@ class ACPPolicy(nn.Module):
                 self._frame_tokens.move_to_end(key)
             if not newest_only:
                 tokens.append(torch.stack([self._frame_tokens[k] for k in keys])[None])
-        limit = 2 * max(1, len(self.obs_encoder.images)) * self.config.n_obs_images
+        limit = 2 * max(1, len(self.obs_encoder.images)) * self.config.image_history_ticks
         while len(self._frame_tokens) > limit:
             self._frame_tokens.popitem(last=False)
         return tokens

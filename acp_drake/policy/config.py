@@ -90,7 +90,11 @@ class PolicyConfig:
     # Waypoints over which a new plan is cross-faded from the one it replaces (0: at once).
     crossfade_steps: int = 0
     obs_dt: float = 0.1  # observation and waypoint spacing [s] (10 Hz)
-    n_obs_images: int = 2  # frames at t and t - obs_dt
+    n_obs_images: int = 2  # frames at t, t - image_stride obs_dt, ...
+    # Ticks between the frames of the image history: 1 (the authors') gives frames 0.1 s
+    # apart; 5 with 3 frames shows the last second. Checkpoints saved before this field
+    # existed are 1.
+    image_stride: int = 1
     n_obs_poses: int = 3  # poses at t, t - obs_dt, t - 2 obs_dt
     absolute_pose_obs: bool = True  # add the current pose in world to the relative history
     image_size: list[int] = dc.field(default_factory=lambda: [96, 96])  # camera [h, w]
@@ -144,6 +148,11 @@ class PolicyConfig:
     def predicts_stiffness(self) -> bool:
         """ACP variants predict a virtual target and k; the baselines reference poses only."""
         return self.variant in ("acp", "acp_conv")
+
+    @property
+    def image_history_ticks(self) -> int:
+        """Ticks of frames the deployed policy keeps to draw its image history from."""
+        return (self.n_obs_images - 1) * self.image_stride + 1
 
     @property
     def action_dim_per_arm(self) -> int:
@@ -212,6 +221,7 @@ class PolicyConfig:
             (self.n_arms > 0 and self.n_cameras >= 0, "n_arms must be > 0, n_cameras >= 0"),
             (self.n_obs_images >= 1 and self.n_obs_poses >= 1, "need at least one image and "
                                                                "one pose of history"),
+            (self.image_stride >= 1, "image_stride must be >= 1"),
             (len(self.image_size) == 2 and len(self.crop_size) == 2
              and len(self.encoder_input_size) == 2, "image sizes are [height, width]"),
             (all(c <= s for c, s in zip(self.crop_size, self.image_size, strict=True)),

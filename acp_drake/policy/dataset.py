@@ -1,7 +1,8 @@
 """Training samples from a zarr store in the project's dataset layout (see `collect`/`label`).
 
 Samples lie on the policy's 10 Hz grid of each episode, t = t0 + k obs_dt. One sample holds:
-  images: the `n_obs_images` newest camera frames at or before t, t - obs_dt (oldest first);
+  images: the `n_obs_images` camera frames at or before t, t - s obs_dt, ... (s: `image_stride`;
+    oldest first; before the episode's start: the first frame);
   poses: the measured tool poses at t, t - obs_dt, t - 2 obs_dt (before the episode's start:
     the first pose);
   force: the newest wrench samples of a 1 kHz grid ending at t (the last 1 s for the
@@ -196,7 +197,7 @@ class ACPDataset(torch.utils.data.Dataset):
             actions.append(np.concatenate(arm_actions, axis=-1))
             poses.append(np.concatenate(arm_poses, axis=-1))
             wrench_end.append(np.stack(arm_end, axis=-1).astype(np.int64))
-            frame_t = t[:, None] - dt * np.arange(cfg.n_obs_images)[::-1]
+            frame_t = t[:, None] - dt * cfg.image_stride * np.arange(cfg.n_obs_images)[::-1]
             frames.append(np.stack([at_or_before(ct, frame_t) for ct in episode.camera_time],
                                    axis=1) if episode.camera_time else
                           np.zeros((len(t), 0, cfg.n_obs_images), np.int64))

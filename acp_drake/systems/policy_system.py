@@ -41,7 +41,9 @@ _IDENTITY_POSE = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
 class _Memory:
     """The system's abstract state: observation history and the plan being executed."""
 
-    images: np.ndarray  # (cameras, n_obs_images, H, W, 3) uint8, oldest first
+    # (cameras, (n_obs_images - 1) image_stride + 1, H, W, 3) uint8: every tick's frame,
+    # oldest first; the observation takes every image_stride-th, ending at the newest.
+    images: np.ndarray
     poses: np.ndarray  # (arms, n_obs_poses, 7), oldest first
     ticks: int = 0  # ticks so far
     plans: int = 0  # plans made so far
@@ -75,7 +77,7 @@ class PolicySystem(LeafSystem):
                  camera_names: Sequence[str] | None = None, force_input: str = "spectrogram",
                  horizon: int = 16, execute_steps: int = 8, crossfade_steps: int = 0,
                  waypoint_interpolation: str = "pose", period: float = 0.1,
-                 n_obs_images: int = 2, n_obs_poses: int = 3,
+                 n_obs_images: int = 2, image_stride: int = 1, n_obs_poses: int = 3,
                  image_size: Sequence[int] = (96, 96),
                  force_shape: Sequence[int] = (6, 30, 17), wrench_buffer_size: int = 1000,
                  k_high: float = 5000.0, decoder_k_high: float | None = None,
@@ -92,7 +94,11 @@ class PolicySystem(LeafSystem):
         if waypoint_interpolation not in WAYPOINT_INTERPOLATIONS:
             raise ValueError(f"waypoint_interpolation must be one of {WAYPOINT_INTERPOLATIONS}, "
                              f"got {waypoint_interpolation!r}")
+        if n_obs_images < 1 or image_stride < 1:
+            raise ValueError(f"n_obs_images and image_stride must be >= 1, got {n_obs_images} "
+                             f"and {image_stride}")
         self._policy = policy
+        self.image_stride = image_stride
         # With a seed, a policy that has `reseed(seed)` is reseeded at every initialisation,
         # so that the same episode seed gives the same plans.
         self._seed = seed
@@ -119,8 +125,8 @@ class PolicySystem(LeafSystem):
             size = int(np.prod(self._force_shape))
             self._forces = [self.DeclareVectorInputPort(f"{a}_force", size)
                             for a in self.arm_names]
-        initial = _Memory(images=np.zeros((len(self.camera_names), n_obs_images, h, w, 3),
-                                          np.uint8),
+        kept = (n_obs_images - 1) * image_stride + 1
+        initial = _Memory(images=np.zeros((len(self.camera_names), kept, h, w, 3), np.uint8),
                           poses=np.tile(_IDENTITY_POSE, (len(self.arm_names), n_obs_poses, 1)))
         self._state = self.DeclareAbstractState(AbstractValue.Make(initial))
         self.DeclareInitializationUnrestrictedUpdateEvent(self._hold)
@@ -151,7 +157,8 @@ class PolicySystem(LeafSystem):
                    execute_steps=execute_steps or cfg.execute_steps,
                    crossfade_steps=cfg.crossfade_steps,
                    waypoint_interpolation=cfg.waypoint_interpolation, period=cfg.obs_dt,
-                   n_obs_images=cfg.n_obs_images, n_obs_poses=cfg.n_obs_poses,
+                   n_obs_images=cfg.n_obs_images, image_stride=cfg.image_stride,
+                   n_obs_poses=cfg.n_obs_poses,
                    image_size=cfg.image_size, k_high=cfg.k_high,
                    decoder_k_high=cfg.decoder_k_high, tick_offset=tick_offset, seed=seed)
 
@@ -182,6 +189,10 @@ class PolicySystem(LeafSystem):
             poses[a] = pose if first else np.concatenate([poses[a, 1:], pose[None]])
         return images, poses
 
+    def _history(self, images: np.ndarray) -> np.ndarray:
+        """The observed frames: every image_stride-th kept frame, ending at the newest."""
+        return images[:, ::-1][:, ::self.image_stride][:, ::-1]
+
     def _tick(self, context: Context, state: State) -> None:
         memory: _Memory = context.get_abstract_state(self._state).get_value()
         t = context.get_time()
@@ -191,12 +202,12 @@ class PolicySystem(LeafSystem):
         if memory.plans == 0 or memory.ticks_in_plan + 1 >= self.execute_steps:
             new = self._replan(context, t, new, memory)
         elif self._observe_hook is not None:
-            self._observe_hook({"images": images, "poses": poses})
+            self._observe_hook({"images": self._history(images), "poses": poses})
         state.get_mutable_abstract_state(self._state).set_value(new)
 
     def _replan(self, context: Context, t: float, new: _Memory, old: _Memory) -> _Memory:
         """A new plan from the current observation, starting at the current command."""
-        obs = {"images": new.images, "poses": new.poses}
+        obs = {"images": self._history(new.images), "poses": new.poses}
         if self._forces:
             obs["force"] = np.stack([np.asarray(p.Eval(context)).reshape(self._force_shape)
                                      for p in self._forces])
