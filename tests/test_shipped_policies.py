@@ -26,10 +26,18 @@ def test_the_four_variants_are_shipped(task):
         assert shipped_policy_path(task, variant).is_file(), variant
 
 
+# The --scenario_text of each task's collection behind its shipped policies (README "Shipped
+# policies"): the wiping cameras sit beside the tool.
+COLLECTION_TEXT = {"flip": "{}", "wipe": "{wipe: {calm_hold_touch: true, hold_touch_slow_zone: "
+                   "0.0, hold_touch_lead: 0.03, camera: {mount: [0.0, 0.06, 0.04, -0.64, 0.0, "
+                   "3.1416]}}}"}
+
+
 def expected_config(task: str, variant: str):
     """What `python -m acp_drake.train --task T --variant V --config policies/T/train.yaml`
-    builds on a store collected with the task's default cameras."""
-    scenario = load_scenario(filename=default_scenario_file(task, bimanual=True))
+    builds on a store collected with the task's cameras as the README's collection sets them."""
+    scenario = load_scenario(filename=default_scenario_file(task, bimanual=True),
+                             scenario_text=COLLECTION_TEXT[task])
     camera = getattr(scenario, task).camera
     width, height = camera.size
     args = SimpleNamespace(config=SHIPPED_DIR / task / "train.yaml", task=task,

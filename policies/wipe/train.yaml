@@ -1,7 +1,7 @@
 # PolicyConfig overrides of the shipped vase-wiping policies (all four variants), the same as
-# the flipping policies' but for 15 epochs and the execution settings below: on 200 two-arm
-# demonstrations, three variants training at once on a 2-core CPU took 39 min (63-65
-# samples/s each):
+# the flipping policies' but for 15 epochs, the image history and the execution settings
+# below: on 200 two-arm demonstrations, three variants training at once on a 2-core CPU took
+# 50 min (45-52 samples/s each):
 #   python -m acp_drake.train --task wipe --data data/wipe.zarr --variant V \
 #       --config policies/wipe/train.yaml --out runs/wipe_V
 # (stiff and compliant are one network: `python -m acp_drake.export runs/wipe_stiff/policy.pt
@@ -22,7 +22,11 @@ prediction_type: sample
 waypoint_interpolation: force
 crossfade_steps: 3
 train:
-  epochs: 15  # 4395 steps; the validation loss is flat from epoch 9
+  epochs: 15  # 4365 steps; the validation loss is flat from epoch 13
   batch_size: 32
   warmup_steps: 200
   checkpoint_every: 5
+# Three frames 0.5 s apart (t, t - 0.5 and t - 1.0 s): the wiping camera still shows the
+# mark as it was before the sponge came over it.
+n_obs_images: 3
+image_stride: 5
