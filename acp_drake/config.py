@@ -192,9 +192,10 @@ class WipeTaskConfig:
     press_force: list[float] = dc.field(default_factory=lambda: [3.0, 8.0])
     hold_force: float = 6.0
     # The holding hand's way in from its standoff, 6 cm off the vase. False: its hold spring
-    # is set at once and pulls it across the gap (about 1 m/s, 17 N on arrival), as in the
-    # shipped policies' demonstrations. True: it moves in at the pace below until its sponge
-    # touches, and only then holds (with the defaults, its contact comes about 1.1 s later).
+    # is set at once and pulls it across the gap (about 1 m/s, 17 N on arrival). True: it
+    # moves in at the pace below until its sponge touches, and only then holds (with the
+    # defaults, its contact comes about 1.1 s later). The shipped wiping policies'
+    # demonstrations set true with a 3 cm lead and no slow zone (README "Shipped policies").
     calm_hold_touch: bool = False
     # A calm touch leads the hand by this much [m] (the approach's lead: about 0.1 m/s), and
     # by the wiping touch's 2 mm within `hold_touch_slow_zone` of the vase [m] (0: never).

@@ -22,7 +22,7 @@ prediction_type: sample
 waypoint_interpolation: force
 crossfade_steps: 3
 train:
-  epochs: 15  # 4365 steps; the validation loss is flat from epoch 13
+  epochs: 15  # 4365 steps; the validation loss is flat from epoch 11
   batch_size: 32
   warmup_steps: 200
   checkpoint_every: 5
