@@ -1,7 +1,10 @@
 # PolicyConfig overrides of the shipped item-flipping policies (all four variants), sized so
-# that each trains on one core of a 2-core CPU in about half an hour:
+# that each trains on one core of a 2-core CPU in under an hour: on 230 demonstrations, three
+# variants training at once took 40-42 min (90-94 samples/s each):
 #   python -m acp_drake.train --task flip --data data/flip.zarr --variant V \
 #       --config policies/flip/train.yaml --out runs/flip_V
+# (stiff and compliant are one network: `python -m acp_drake.export runs/flip_stiff/policy.pt
+# policies/flip/compliant.pt --as-variant compliant`).
 # A four-layer CNN on the 88 px crop resized to 64 px instead of a ResNet-18, narrower
 # ResNet stages in the FFT force encoder and 128-wide tokens: about 9x the training
 # throughput of the defaults. The U-Net predicts the clean actions ("sample"), which a small
