@@ -251,11 +251,16 @@ class FlipTaskConfig:
     tool_force_limit: float = 30.0
     # The teacher (drawn per episode): the push into the far face towards the pivot [N], the
     # finger's speed along the arc [m/s], the push that slides the item to the wall
-    # (push_and_flip) [N]; it lets go when the item has turned by `release_deg`.
+    # (push_and_flip) [N]; it lets go when the item has turned by `release_deg`, at once or,
+    # with a `release_rest_time` [s], after it has held the item (pushing, no longer dragging)
+    # until it has turned less than a degree for that long. A wedge stands only once its
+    # centre of mass has passed over its thin edge (tan = 2 length / height: 81.5-84 degrees
+    # for the built-in ones) and comes to rest against the wall's top at about 85-87.
     pivot_force: list[float] = dc.field(default_factory=lambda: [2.0, 15.0])
     pivot_speed: list[float] = dc.field(default_factory=lambda: [0.03, 0.07])
     slide_force: list[float] = dc.field(default_factory=lambda: [3.0, 5.0])
     release_deg: float = 85.0
+    release_rest_time: float = 0.0
     contact_on_force: float = 1.0  # the touch phase ends above this sensor force [N]
     # Your own items: when given, one of them is drawn per episode instead of the scenario's
     # item set (the fixture and its pose still follow the scenario).
@@ -351,6 +356,9 @@ class Scenario:
         if self.flip.scenario not in FLIP_SCENARIOS:
             raise UserError(f"unknown flip scenario {self.flip.scenario!r} (choose from "
                             f"{', '.join(FLIP_SCENARIOS)})")
+        if not 0.0 <= self.flip.release_rest_time < math.inf:
+            raise UserError(f"flip.release_rest_time must be finite and not negative, got "
+                            f"{self.flip.release_rest_time}")
         for name in ("press_force", "k_press", "k_high"):
             if getattr(self.script, name) <= 0:
                 raise UserError(f"script.{name} must be positive")

@@ -290,7 +290,8 @@ def _add_teacher(builder, scene: FlipScene, station: Station, arm, cfg, tool_bod
                     fixture_body_index=int(fixture_body.index()),
                     R_WI0=scene.X_WI.rotation().matrix(), p_WI0=scene.X_WI.translation(),
                     slide_first=cfg.scenario == "push_and_flip", release_deg=cfg.release_deg,
-                    on_force=cfg.contact_on_force, tool_rotation=R_tool)
+                    release_rest_time=cfg.release_rest_time, on_force=cfg.contact_on_force,
+                    tool_rotation=R_tool)
     hand = builder.AddNamedSystem(f"{arm.config.name}_teacher_hand", TeacherHand(
         plan, tool_body_index=int(tool_body.index()), p_BT=p_BT,
         period=arm.config.admittance.period))

@@ -11,10 +11,12 @@ top cannot flip a flat item, see `acp_drake.tasks.flip_objects`).
 Phases: approach (to a point just behind the far face near its top edge; the finger tip's
 centre is the TCP), touch (move into the face until the sensor reads `on_force`), slide
 (push_and_flip only: push the item horizontally until it touches the wall), pivot (lift along
-the arc while pushing towards the pivot), release (once the item has turned by `release_deg`:
-ease the push off, then lift the finger off), retreat and done. A pivot that loses the item (no
-contact, or no progress for a while) backs off and starts again from the approach, pushing
-harder, as a person would.
+the arc while pushing towards the pivot), hold (with a `release_rest_time`: once the item has
+turned by `release_deg`, stop dragging and keep pushing until it has rested, turning less than
+a degree, for that long), release (once the item has turned by `release_deg`, or after the
+hold: ease the push off, then lift the finger off), retreat and done. A pivot that loses the
+item (no contact, or no progress for a while) backs off and starts again from the approach,
+pushing harder, as a person would.
 """
 
 from __future__ import annotations
@@ -64,6 +66,7 @@ MAX_RETRIES = 3
 # push that THIN_FORCE_PER_M keeps within 12 N (the thickest items, 40 mm), i.e. below 23 N.
 RETRY_PUSH_GAIN = 0.3
 EDGE_CLEARANCE = 0.0015  # the finger's centre stays this far below the far top edge [m]
+HOLD_FALLBACK_DEG = 5.0  # hold: an item that falls back this far below release_deg is lifted again
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -117,13 +120,13 @@ class FlipPlan:
     """
 
     state_size = 9
-    APPROACH, TOUCH, SLIDE, PIVOT, RELEASE, RETREAT, BACK_OFF, DONE = range(8)
+    APPROACH, TOUCH, SLIDE, PIVOT, RELEASE, RETREAT, BACK_OFF, DONE, HOLD = range(9)
     PHASE, T0, RETRIES, BEST, T_BEST, T_FELT, POINT = 0, 1, 2, 3, 4, 5, slice(6, 9)
 
     def __init__(self, item: ItemSpec, style: FlipStyle, *, item_body_index: int,
                  fixture_body_index: int, R_WI0: np.ndarray, p_WI0: np.ndarray,
                  slide_first: bool, release_deg: float, on_force: float,
-                 tool_rotation: np.ndarray) -> None:
+                 tool_rotation: np.ndarray, release_rest_time: float = 0.0) -> None:
         self._item = item
         self._style = style
         self._geometry = FlipGeometry.of(item, style.offset)
@@ -133,6 +136,7 @@ class FlipPlan:
         self._p0 = np.asarray(p_WI0, dtype=float)
         self._slide_first = slide_first
         self._release_deg = release_deg
+        self._release_rest_time = release_rest_time
         self._on = on_force
         self._R_tool = np.asarray(tool_rotation, dtype=float)
         self._mu = 2.0 * item.mu * FINGER_MU / (item.mu + FINGER_MU)
@@ -217,7 +221,8 @@ class FlipPlan:
             if force > LOST_FORCE:
                 state[self.T_FELT] = t
             if rotation >= self._release_deg:
-                self._goto(state, self.RELEASE, t)
+                self._goto(state, self.HOLD if self._release_rest_time > 0.0 else self.RELEASE, t)
+                state[self.T_BEST] = t
                 state[self.POINT] = p_tool
             elif (t - state[self.T_FELT] > LOST_TIME or t - state[self.T_BEST] > NO_PROGRESS_TIME) \
                     and state[self.RETRIES] < MAX_RETRIES:
@@ -247,6 +252,25 @@ class FlipPlan:
                                      normal_force=push * ramp,
                                      stiffness=PIVOT_STIFFNESS,
                                      stiffness_normal=ALONG_STIFFNESS, damping=PIVOT_DAMPING)
+
+        if phase == self.HOLD:
+            # Past the release angle the finger stops dragging (a drag would carry a wedge on
+            # over the wall) and holds its push until the item has come to rest against the
+            # wall (less than a degree gained for release_rest_time); one that falls back well
+            # below the release angle is lifted again.
+            if rotation > state[self.BEST] + 1.0:
+                state[self.BEST], state[self.T_BEST] = rotation, t
+            if rotation < self._release_deg - HOLD_FALLBACK_DEG:
+                self._goto(state, self.PIVOT, t)
+                state[self.BEST], state[self.T_BEST], state[self.T_FELT] = rotation, t, t
+            elif t - state[self.T_BEST] >= self._release_rest_time:
+                self._goto(state, self.RELEASE, t)
+                state[self.POINT] = p_tool
+            return state, HandTarget(position=state[self.POINT].copy(), rotation=self._R_tool,
+                                     normal=_unit(p_pivot - p_face),
+                                     normal_force=self._push_and_lead(state[self.RETRIES])[0],
+                                     stiffness=PIVOT_STIFFNESS, stiffness_normal=ALONG_STIFFNESS,
+                                     damping=PIVOT_DAMPING)
 
         if phase == self.BACK_OFF:  # lost the item: up and back, then approach again
             goal = state[self.POINT] + np.array([0.0, 0.0, 0.04]) - 0.03 * self._R0[:, 0]
