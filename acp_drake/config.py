@@ -255,7 +255,7 @@ class FlipTaskConfig:
     # with a `release_rest_time` [s], after it has held the item (pushing, no longer dragging)
     # until it has turned less than a degree for that long. A wedge stands only once its
     # centre of mass has passed over its thin edge (tan = 2 length / height: 81.5-84 degrees
-    # for the built-in ones) and comes to rest against the wall's top at about 85-87.
+    # for the built-in ones) and comes to rest against the wall's top at about 85-88.
     pivot_force: list[float] = dc.field(default_factory=lambda: [2.0, 15.0])
     pivot_speed: list[float] = dc.field(default_factory=lambda: [0.03, 0.07])
     slide_force: list[float] = dc.field(default_factory=lambda: [3.0, 5.0])

@@ -162,6 +162,11 @@ class FlipPlan:
     def _goto(self, state: np.ndarray, phase: int, t: float) -> None:
         state[self.PHASE], state[self.T0] = phase, t
 
+    def _note_progress(self, state: np.ndarray, rotation: float, t: float) -> None:
+        """Each degree gained moves the best rotation on and restarts the no-progress clock."""
+        if rotation > state[self.BEST] + 1.0:
+            state[self.BEST], state[self.T_BEST] = rotation, t
+
     def step(self, state: np.ndarray, obs) -> tuple[np.ndarray, HandTarget]:
         state, target = self._step(state, obs)
         target.rotational_stiffness = ROT_STIFFNESS
@@ -216,8 +221,7 @@ class FlipPlan:
                                      stiffness_normal=ALONG_STIFFNESS, damping=CONTACT_DAMPING)
 
         if phase == self.PIVOT:
-            if rotation > state[self.BEST] + 1.0:
-                state[self.BEST], state[self.T_BEST] = rotation, t
+            self._note_progress(state, rotation, t)
             if force > LOST_FORCE:
                 state[self.T_FELT] = t
             if rotation >= self._release_deg:
@@ -258,8 +262,7 @@ class FlipPlan:
             # over the wall) and holds its push until the item has come to rest against the
             # wall (less than a degree gained for release_rest_time); one that falls back well
             # below the release angle is lifted again.
-            if rotation > state[self.BEST] + 1.0:
-                state[self.BEST], state[self.T_BEST] = rotation, t
+            self._note_progress(state, rotation, t)
             if rotation < self._release_deg - HOLD_FALLBACK_DEG:
                 self._goto(state, self.PIVOT, t)
                 state[self.BEST], state[self.T_BEST], state[self.T_FELT] = rotation, t, t
