@@ -2,22 +2,27 @@
 
     python -m acp_drake.evaluate --task flip|wipe --policy PATH|acp|acp_conv|stiff|compliant|all
         --scenarios all|NAME[,NAME] --trials N [--seed-base S] [--workers W] --out results.json
+        [--resume]
 
 Trial k of the task's i-th scenario runs on seed S + 10,000 i + k (default S = 1,000,000, far
 from the collection seeds, which count from 0), the same seeds for every policy. Writes one
-JSON file with every trial's summary and the table, and prints the table.
+JSON file with every trial's summary and the table, and prints the table. While it runs, the
+finished trials are saved in results.partial.json; `--resume` runs only the trials missing
+from that file (or from an earlier results.json), so an interrupted evaluation loses nothing.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 
 from acp_drake.cli import UserErrorParser, exit_on_user_error, write_atomically
 from acp_drake.config import TASKS
 from acp_drake.errors import UserError
 from acp_drake.evaluation.policies import check_policy, resolve_policies
+from acp_drake.evaluation.resume import file_digest, finished_trials, partial_path, trial_key
 from acp_drake.evaluation.runner import (
     DEFAULT_SEED_BASE,
     EVAL_DURATIONS,
@@ -52,6 +57,9 @@ def make_parser() -> UserErrorParser:
     parser.add_argument("--duration", type=float, default=None,
                         help="simulated seconds per trial (default: wipe 14, flip 10)")
     parser.add_argument("--out", required=True, type=Path, help="results JSON file")
+    parser.add_argument("--resume", action="store_true",
+                        help="keep the trials already finished in OUT's .partial.json (or in "
+                             "OUT) and run only the others")
     return parser
 
 
@@ -105,12 +113,12 @@ def main(argv: list[str] | None = None) -> None:
 
     from acp_drake.policy.checkpoint import code_version
 
-    summaries = run_trials(trials, args.workers)
-    table = aggregate(summaries)
-    results = {
+    partial = partial_path(args.out)
+    setup = {
         "task": args.task,
         "policies": [p.name for p in policies],
         "policy_files": {p.name: repo_relative(p.path) for p in policies},
+        "policy_sha256": {p.name: file_digest(p.path) for p in policies},
         "scenarios": scenarios,
         "trials_per_scenario": args.trials,
         "seed_base": args.seed_base,
@@ -118,10 +126,48 @@ def main(argv: list[str] | None = None) -> None:
         # a trial ends early once its outcome is settled (a trip, or success held this long)
         "policy_settle_time_s": trial_scenario(trials[0]).policy_settle_time,
         "code_version": code_version(),
-        "trials": summaries,
-        "table": table,
     }
-    write_atomically(args.out, json.dumps(_finite(results), indent=2, allow_nan=False) + "\n")
+    earlier: list[dict] = []
+    resumed_from = None
+    if args.resume:
+        source = partial if partial.exists() else args.out
+        if not source.exists():
+            raise UserError(f"--resume: neither {partial} nor {args.out} exists")
+        earlier, earlier_version = finished_trials(source, setup, setup["policy_sha256"], trials)
+        resumed_from = {"file": str(source), "trials": len(earlier),
+                        "code_version": earlier_version}
+        print(f"resuming: {len(earlier)} of {len(trials)} trials already finished in {source}")
+    elif partial.exists():
+        raise UserError(f"{partial} holds the trials of an unfinished evaluation: add --resume "
+                        f"to finish it, or delete it")
+    done = {trial_key(s["policy_name"], s["scenario"], s["seed"]) for s in earlier}
+    todo = [t for t in trials if trial_key(t.policy_name, t.scenario, t.seed) not in done]
+
+    def results_file(new: list[dict]) -> str:
+        """The results JSON of the earlier and the new summaries, in the plan's order."""
+        by_key = {trial_key(s["policy_name"], s["scenario"], s["seed"]): s
+                  for s in [*earlier, *new]}
+        summaries = [by_key[k] for t in trials
+                     if (k := trial_key(t.policy_name, t.scenario, t.seed)) in by_key]
+        results = {**setup, "resumed_from": resumed_from,
+                   "complete": len(summaries) == len(trials), "trials": summaries,
+                   "table": aggregate(summaries)}
+        return json.dumps(_finite(results), indent=2, allow_nan=False) + "\n"
+
+    def save_partial(new: list[dict]) -> None:
+        write_atomically(partial, results_file(new))
+
+    try:
+        new = run_trials(todo, args.workers, on_done=save_partial)
+    except KeyboardInterrupt:
+        saved = f"; the finished trials are in {partial}" if partial.exists() else ""
+        print(f"interrupted{saved}: rerun the command with --resume to finish",
+              file=sys.stderr)
+        sys.exit(130)
+    text = results_file(new)
+    write_atomically(args.out, text)
+    partial.unlink(missing_ok=True)
+    table = json.loads(text)["table"]
     print(format_table(table, scenarios))
     print(f"results written to {args.out}")
 

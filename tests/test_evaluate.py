@@ -230,3 +230,96 @@ def test_trial_seeds_that_were_training_seeds_are_refused(tmp_path, capsys):
 def test_policy_entry_names_are_what_the_user_gave(flip_checkpoint):
     assert resolve_policies("flip", str(flip_checkpoint)) == [
         PolicyEntry(str(flip_checkpoint), flip_checkpoint)]
+
+
+# --- interrupted and resumed evaluations ---------------------------------------------------
+
+
+class FakeTrials:
+    """Stands in for run_trial: records which seeds ran, fails odd seeds, and can raise
+    KeyboardInterrupt (Ctrl-C) when asked to start its `interrupt_at`-th trial."""
+
+    def __init__(self, interrupt_at: int | None = None, crash_seeds: frozenset = frozenset()):
+        self.seeds: list[int] = []
+        self.interrupt_at = interrupt_at
+        self.crash_seeds = crash_seeds
+
+    def __call__(self, trial) -> dict:
+        if len(self.seeds) == self.interrupt_at:
+            raise KeyboardInterrupt
+        self.seeds.append(trial.seed)
+        failure = ("crash: RuntimeError: boom" if trial.seed in self.crash_seeds else
+                   None if trial.seed % 2 == 0 else "stuck")
+        return {"task": trial.task, "policy": trial.policy_path, "seed": trial.seed,
+                "policy_name": trial.policy_name, "scenario": trial.scenario,
+                "success": failure is None, "failure": failure}
+
+
+def evaluate_argv(policy, out, trials: int = 3, *extra: str) -> list[str]:
+    return ["--task", "flip", "--policy", str(policy), "--scenarios",
+            "train_items,unseen_items", "--trials", str(trials), "--workers", "0",
+            "--out", str(out), *extra]
+
+
+def test_an_interrupted_evaluation_keeps_its_trials_and_resume_runs_only_the_rest(
+        flip_checkpoint, tmp_path, capsys, monkeypatch):
+    out = tmp_path / "r.json"
+    partial = tmp_path / "r.partial.json"
+    first = FakeTrials(interrupt_at=4)
+    monkeypatch.setattr("acp_drake.evaluation.runner.run_trial", first)
+    with pytest.raises(SystemExit) as exit_info:
+        main(evaluate_argv(flip_checkpoint, out))
+    assert exit_info.value.code == 130 and not out.exists()
+    assert "--resume" in capsys.readouterr().err
+    saved = json.loads(partial.read_text())
+    assert saved["complete"] is False and [t["seed"] for t in saved["trials"]] == first.seeds
+    assert saved["table"][str(flip_checkpoint)]["overall"]["n"] == 4
+
+    # the same command without --resume would overwrite them: refused
+    assert "--resume" in error_line(capsys, evaluate_argv(flip_checkpoint, out))
+    assert json.loads(partial.read_text()) == saved
+
+    second = FakeTrials()
+    monkeypatch.setattr("acp_drake.evaluation.runner.run_trial", second)
+    main(evaluate_argv(flip_checkpoint, out, 3, "--resume"))
+    assert sorted(second.seeds) == sorted({1_000_000, 1_000_001, 1_000_002, 1_010_000,
+                                           1_010_001, 1_010_002} - set(first.seeds))
+    results = json.loads(out.read_text())
+    assert not partial.exists() and results["complete"] is True
+    assert results["resumed_from"]["trials"] == 4
+    assert [(t["scenario"], t["seed"]) for t in results["trials"]] == [
+        ("train_items", 1_000_000), ("train_items", 1_000_001), ("train_items", 1_000_002),
+        ("unseen_items", 1_010_000), ("unseen_items", 1_010_001), ("unseen_items", 1_010_002)]
+    overall = results["table"][str(flip_checkpoint)]["overall"]
+    assert overall["n"] == 6 and overall["successes"] == 4  # the even seeds
+
+
+def test_resume_extends_a_finished_evaluation_and_reruns_its_crashes(
+        flip_checkpoint, tmp_path, monkeypatch):
+    out = tmp_path / "r.json"
+    monkeypatch.setattr("acp_drake.evaluation.runner.run_trial",
+                        FakeTrials(crash_seeds=frozenset({1_000_001})))
+    main(evaluate_argv(flip_checkpoint, out, 2))
+    more = FakeTrials()
+    monkeypatch.setattr("acp_drake.evaluation.runner.run_trial", more)
+    main(evaluate_argv(flip_checkpoint, out, 3, "--resume"))
+    assert sorted(more.seeds) == [1_000_001, 1_000_002, 1_010_002]
+    results = json.loads(out.read_text())
+    assert results["trials_per_scenario"] == 3 and len(results["trials"]) == 6
+    (rerun,) = [t for t in results["trials"] if t["seed"] == 1_000_001]
+    assert rerun["failure"] == "stuck"  # run again, no longer the crash
+
+
+def test_resume_refuses_another_checkpoint_or_setup(flip_checkpoint, tmp_path, capsys,
+                                                    monkeypatch):
+    out = tmp_path / "r.json"
+    policy = tmp_path / "policy.pt"
+    policy.write_bytes(flip_checkpoint.read_bytes())
+    monkeypatch.setattr("acp_drake.evaluation.runner.run_trial", FakeTrials())
+    main(evaluate_argv(policy, out, 1))
+    assert "--resume" in error_line(
+        capsys, evaluate_argv(policy, out, 1, "--resume", "--duration", "3"))
+    save_checkpoint(policy, tiny_flip_policy(), final=True, dataset={"episode_seeds": [1]})
+    assert "file changed" in error_line(capsys, evaluate_argv(policy, out, 1, "--resume"))
+    assert "neither" in error_line(
+        capsys, evaluate_argv(policy, tmp_path / "none.json", 1, "--resume"))

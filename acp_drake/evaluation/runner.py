@@ -8,7 +8,7 @@ import dataclasses as dc
 import multiprocessing
 import os
 import signal
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from tqdm import tqdm
 
@@ -107,9 +107,12 @@ def _crash(trial: Trial, error: BaseException) -> dict:
             "failure": f"crash: {type(error).__name__}: {str(error)[:200]}"}
 
 
-def run_trials(trials: Sequence[Trial], workers: int, progress: bool = True) -> list[dict]:
+def run_trials(trials: Sequence[Trial], workers: int, progress: bool = True,
+               on_done: Callable[[list[dict]], None] | None = None) -> list[dict]:
     """Each trial's summary, in the order of `trials`; `workers` spawned processes, or this
-    process when 0. A tqdm bar (on a terminal) counts trials and successes, with the ETA."""
+    process when 0. A tqdm bar (on a terminal) counts trials and successes, with the ETA.
+    `on_done`, if given, receives the summaries finished so far (in plan order) after each
+    trial, so that a caller can save them before the evaluation ends."""
     results: list[dict | None] = [None] * len(trials)
     bar = tqdm(total=len(trials), desc="evaluating", unit="trial",
                disable=None if progress else True)
@@ -121,6 +124,8 @@ def run_trials(trials: Sequence[Trial], workers: int, progress: bool = True) -> 
         successes += bool(summary.get("success"))
         bar.set_postfix_str(f"{successes}/{bar.n + 1} succeeded")
         bar.update()
+        if on_done is not None:
+            on_done([r for r in results if r is not None])
 
     with bar:
         if workers == 0:

@@ -1,0 +1,67 @@
+"""Finished trials kept across an interrupted evaluation: while it runs, `evaluate` saves
+every finished trial in a partial results file beside `--out`; `--resume` reads that file (or
+an earlier complete `--out`) and runs only the trials it lacks."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Iterable
+from pathlib import Path
+
+from acp_drake.errors import UserError
+from acp_drake.evaluation.runner import Trial
+
+# What must be equal for an earlier file's trials to be the trials this evaluation would run.
+SETUP_FIELDS = ("task", "seed_base", "duration_s", "policy_settle_time_s")
+
+
+def partial_path(out: Path) -> Path:
+    """Where the finished trials of an evaluation that writes `out` are saved while it runs:
+    results.json -> results.partial.json."""
+    return out.with_name(f"{out.stem}.partial{out.suffix or '.json'}")
+
+
+def file_digest(path: Path) -> str:
+    """The SHA-256 of a checkpoint file: a resumed trial must come from the same weights."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def trial_key(policy_name: str, scenario: str, seed: int) -> tuple[str, str, int]:
+    """What identifies a trial within one evaluation's setup."""
+    return policy_name, scenario, int(seed)
+
+
+def finished_trials(source: Path, setup: dict, digests: dict[str, str],
+                    planned: Iterable[Trial]) -> tuple[list[dict], dict | None]:
+    """The summaries in an earlier results file `source` that are trials of `planned`, with
+    the same setup and checkpoint digests (crashed trials are left out: they run again), and
+    the code_version that file recorded.
+    UserError if the file is unreadable or was made with another setup or checkpoint."""
+    try:
+        earlier = json.loads(Path(source).read_text())
+        trials = earlier["trials"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise UserError(f"--resume: cannot read the trials of {source} ({e})") from None
+    for field in SETUP_FIELDS:
+        if earlier.get(field) != setup[field]:
+            raise UserError(f"--resume: {source} has {field} {earlier.get(field)!r}, this "
+                            f"evaluation {setup[field]!r}; use another --out")
+    earlier_digests = earlier.get("policy_sha256") or {}
+    for name, digest in digests.items():
+        if name in earlier_digests and earlier_digests[name] != digest:
+            raise UserError(f"--resume: {name} is not the checkpoint that {source} evaluated "
+                            f"(its file changed); use another --out")
+    wanted = {trial_key(t.policy_name, t.scenario, t.seed) for t in planned}
+    named = {name for name in digests if name in earlier_digests}
+    kept = {}
+    for summary in trials:
+        key = trial_key(summary["policy_name"], summary["scenario"], summary["seed"])
+        crashed = str(summary.get("failure") or "").startswith("crash")
+        if key in wanted and key[0] in named and not crashed:
+            kept[key] = summary
+    return list(kept.values()), earlier.get("code_version")
