@@ -13,3 +13,13 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
         raise ValueError(f"need 0 <= successes <= n and n >= 1, got {successes}/{n}")
     ci = binomtest(successes, n).proportion_ci(confidence_level=confidence, method="wilson")
     return float(ci.low), float(ci.high)
+
+
+def sign_test(a_only: int, b_only: int) -> float:
+    """Two-sided exact sign test (McNemar's exact test) of paired trials: the p-value of
+    `a_only` trials won by A alone against `b_only` won by B alone, if either were equally
+    likely; trials both won or both lost say nothing about the difference."""
+    if a_only < 0 or b_only < 0:
+        raise ValueError(f"counts must not be negative, got {a_only}, {b_only}")
+    n = a_only + b_only
+    return 1.0 if n == 0 else float(binomtest(a_only, n).pvalue)
