@@ -323,3 +323,7 @@ def test_resume_refuses_another_checkpoint_or_setup(flip_checkpoint, tmp_path, c
     assert "file changed" in error_line(capsys, evaluate_argv(policy, out, 1, "--resume"))
     assert "neither" in error_line(
         capsys, evaluate_argv(policy, tmp_path / "none.json", 1, "--resume"))
+    save_checkpoint(policy, tiny_flip_policy(), final=True)
+    main(evaluate_argv(policy, out, 2))
+    assert "does not plan" in error_line(capsys, evaluate_argv(policy, out, 1, "--resume"))
+    assert len(json.loads(out.read_text())["trials"]) == 4  # kept

@@ -40,8 +40,8 @@ def finished_trials(source: Path, setup: dict, digests: dict[str, str],
                     planned: Iterable[Trial]) -> tuple[list[dict], dict | None]:
     """The summaries in an earlier results file `source` that are trials of `planned`, with
     the same setup and checkpoint digests (crashed trials are left out: they run again), and
-    the code_version that file recorded.
-    UserError if the file is unreadable or was made with another setup or checkpoint."""
+    the code_version that file recorded. UserError if the file is unreadable, was made with
+    another setup or checkpoint, or holds trials outside `planned` (they would be lost)."""
     try:
         earlier = json.loads(Path(source).read_text())
         trials = earlier["trials"]
@@ -61,7 +61,11 @@ def finished_trials(source: Path, setup: dict, digests: dict[str, str],
     kept = {}
     for summary in trials:
         key = trial_key(summary["policy_name"], summary["scenario"], summary["seed"])
+        if key not in wanted:  # resuming would drop it from the file it replaces
+            raise UserError(f"--resume: {source} holds trials this evaluation does not plan "
+                            f"({key[0]} on {key[1]}, seed {key[2]}); give at least its "
+                            f"--policy, --scenarios and --trials, or use another --out")
         crashed = str(summary.get("failure") or "").startswith("crash")
-        if key in wanted and key[0] in named and not crashed:
+        if key[0] in named and not crashed:
             kept[key] = summary
     return list(kept.values()), earlier.get("code_version")
