@@ -15,12 +15,14 @@ import collections
 import contextlib
 import json
 import multiprocessing
+import os
 import time
 
 from tqdm import tqdm
 
 from acp_drake.config import DIAGRAMS_DIR, FLIP_SCENARIOS, WIPE_SCENARIOS, load_scenario
 from acp_drake.run import run
+from acp_drake.workers import THREAD_VARIABLES
 
 SCENARIO_FILES = {"wipe": "wipe_bimanual.yaml", "flip": "flip.yaml"}
 SCENARIOS = {"wipe": WIPE_SCENARIOS, "flip": FLIP_SCENARIOS}
@@ -56,6 +58,7 @@ def main() -> None:
     results = []
     with contextlib.ExitStack() as stack:
         out = stack.enter_context(open(args.out, "w")) if args.out else None
+        os.environ.update(dict.fromkeys(THREAD_VARIABLES, "1"))  # one thread per worker
         pool = stack.enter_context(multiprocessing.get_context("spawn").Pool(args.workers))
         for summary in tqdm(pool.imap(one_episode, jobs, chunksize=1), total=len(jobs),
                             desc=f"{args.task} teacher episodes", unit="episode"):

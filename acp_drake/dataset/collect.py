@@ -22,7 +22,6 @@ import hashlib
 import json
 import multiprocessing
 import os
-import signal
 import sys
 import tempfile
 import time
@@ -38,6 +37,7 @@ from acp_drake.config import DIAGRAMS_DIR, TASKS, Scenario, load_scenario
 from acp_drake.dataset import layout, store
 from acp_drake.dataset.recorder import simulate_episode
 from acp_drake.errors import UserError
+from acp_drake.workers import spawn_executor
 
 SCENARIO_FILES = {"wipe": DIAGRAMS_DIR / "wipe_bimanual.yaml", "flip": DIAGRAMS_DIR / "flip.yaml"}
 DEFAULT_SCENARIOS = {"wipe": "train", "flip": "train_items"}
@@ -107,11 +107,6 @@ class AttemptResult:
     wall_time_s: float = 0.0
 
 
-def _ignore_sigint() -> None:
-    """Workers leave Ctrl-C to the parent, which stops them."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def run_attempt(path: str, params: CollectParams, attempt: int, keep_failures: bool,
                 parent_pid: int) -> AttemptResult:
     """Worker: simulate attempt `attempt`; write it to a temporary group in the store at
@@ -175,8 +170,7 @@ class _InlineExecutor:
 def _make_executor(workers: int) -> cf.Executor | _InlineExecutor:
     if workers == 0:
         return _InlineExecutor()
-    return cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                  initializer=_ignore_sigint)
+    return spawn_executor(workers)
 
 
 def _stop_workers(executor: cf.Executor | _InlineExecutor, running: bool) -> None:

@@ -6,8 +6,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import dataclasses as dc
 import multiprocessing
-import os
-import signal
 from collections.abc import Callable, Sequence
 
 from tqdm import tqdm
@@ -21,6 +19,7 @@ from acp_drake.config import (
 )
 from acp_drake.evaluation.policies import PolicyEntry
 from acp_drake.policy.shipped import repo_relative
+from acp_drake.workers import ignore_sigint, spawn_executor
 
 # Simulated seconds of an evaluation episode: the demonstrations' lengths.
 EVAL_DURATIONS = {"wipe": 14.0, "flip": 10.0}
@@ -91,10 +90,9 @@ def run_trial(trial: Trial) -> dict:
 
 
 def _init_worker() -> None:
-    """A worker: one torch thread (several workers share the cores), Ctrl-C left to the
-    parent."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    os.environ["OMP_NUM_THREADS"] = "1"
+    """A worker: one torch thread (several workers share the cores; the pool limits the other
+    math libraries), Ctrl-C left to the parent."""
+    ignore_sigint()
     import torch
 
     torch.set_num_threads(1)
@@ -138,8 +136,7 @@ def run_trials(trials: Sequence[Trial], workers: int, progress: bool = True,
 
 def _run_pool(trials: Sequence[Trial], workers: int, done) -> None:
     """Run the trials in a pool of spawned processes, reporting each to `done(i, summary)`."""
-    executor = cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                      initializer=_init_worker)
+    executor = spawn_executor(workers, initializer=_init_worker)
     try:
         futures = {executor.submit(run_trial, t): i for i, t in enumerate(trials)}
         for future in cf.as_completed(futures):
