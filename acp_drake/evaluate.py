@@ -28,6 +28,7 @@ from acp_drake.evaluation.runner import (
     EVAL_DURATIONS,
     SCENARIO_SEED_STRIDE,
     SCENARIOS,
+    Trial,
     plan_trials,
     run_trials,
     trial_scenario,
@@ -72,6 +73,15 @@ def parse_scenarios(task: str, spec: str) -> list[str]:
         raise UserError(f"unknown {task} scenario {(unknown or [spec])[0]!r} (choose all or "
                         f"from {', '.join(known)})")
     return names
+
+
+def run_order(trials: list[Trial], seed_base: int) -> list[Trial]:
+    """The trials in the order they run: trial k of every scenario and policy before trial
+    k + 1, so that an evaluation stopped early holds paired trials of every scenario."""
+    scenarios = {name: i for i, name in enumerate(dict.fromkeys(t.scenario for t in trials))}
+    policies = {name: i for i, name in enumerate(dict.fromkeys(t.policy_name for t in trials))}
+    return sorted(trials, key=lambda t: ((t.seed - seed_base) % SCENARIO_SEED_STRIDE,
+                                         scenarios[t.scenario], policies[t.policy_name]))
 
 
 def _finite(value):
@@ -141,7 +151,8 @@ def main(argv: list[str] | None = None) -> None:
         raise UserError(f"{partial} holds the trials of an unfinished evaluation: add --resume "
                         f"to finish it, or delete it")
     done = {trial_key(s["policy_name"], s["scenario"], s["seed"]) for s in earlier}
-    todo = [t for t in trials if trial_key(t.policy_name, t.scenario, t.seed) not in done]
+    todo = run_order([t for t in trials if trial_key(t.policy_name, t.scenario, t.seed)
+                      not in done], args.seed_base)
 
     def results_file(new: list[dict]) -> str:
         """The results JSON of the earlier and the new summaries, in the plan's order."""

@@ -272,7 +272,10 @@ def test_an_interrupted_evaluation_keeps_its_trials_and_resume_runs_only_the_res
     assert exit_info.value.code == 130 and not out.exists()
     assert "--resume" in capsys.readouterr().err
     saved = json.loads(partial.read_text())
-    assert saved["complete"] is False and [t["seed"] for t in saved["trials"]] == first.seeds
+    # trial k of every scenario before trial k + 1; the file keeps the plan's order
+    assert first.seeds == [1_000_000, 1_010_000, 1_000_001, 1_010_001]
+    assert saved["complete"] is False
+    assert [t["seed"] for t in saved["trials"]] == [1_000_000, 1_000_001, 1_010_000, 1_010_001]
     assert saved["table"][str(flip_checkpoint)]["overall"]["n"] == 4
 
     # the same command without --resume would overwrite them: refused
