@@ -16,9 +16,8 @@ from pathlib import Path
 from acp_drake.cli import UserErrorParser, exit_on_user_error
 from acp_drake.errors import UserError
 from acp_drake.evaluation.pairing import pair, trials_by_key
+from acp_drake.evaluation.resume import SETUP_FIELDS  # what must match for trials to pair
 from acp_drake.evaluation.stats import sign_test
-
-SETUP_FIELDS = ("task", "seed_base", "duration_s", "policy_settle_time_s")
 
 
 def make_parser() -> UserErrorParser:
