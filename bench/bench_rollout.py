@@ -47,7 +47,8 @@ def main() -> None:
         sim, wall, cpu = sim + summary["sim_time_s"], wall + dw, cpu + dc
         print(f"seed {seed}: {summary['sim_time_s']:.2f} s simulated, "
               f"{summary['sim_time_s'] / dw:.3f} per wall s, {summary['sim_time_s'] / dc:.3f} "
-              f"per CPU s (start-up included)")
+              f"per CPU s (start-up included); peak force {summary['peak_force_N']!r} N, "
+              f"success {summary['success']}")  # full precision: runs compare to the last digit
     print(f"{args.task} {args.policy}: {sim:.1f} s simulated in {wall:.1f} s wall, {cpu:.1f} s "
           f"CPU: {sim / wall:.3f} per wall s, {sim / cpu:.3f} per CPU s")
 
