@@ -18,6 +18,7 @@ from acp_drake.errors import UserError
 from acp_drake.evaluation.pairing import pair, trials_by_key
 from acp_drake.evaluation.resume import SETUP_FIELDS  # what must match for trials to pair
 from acp_drake.evaluation.stats import sign_test
+from acp_drake.evaluation.table import format_columns
 
 
 def make_parser() -> UserErrorParser:
@@ -70,14 +71,9 @@ def format_comparison(policies: dict[str, dict], reference: str) -> str:
         p = pair(ref, trials)
         rows.append((name, str(p.n), str(p.both), str(p.a_only), str(p.b_only),
                      str(p.neither), format_p(sign_test(p.a_only, p.b_only))))
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    lines = [f"reference: {reference} ({sum(ref.values())}/{len(ref)} succeeded)"]
-    for i, row in enumerate(rows):
-        lines.append("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip())
-        if i == 0:
-            lines.append("  ".join("-" * w for w in widths))
-    lines.append("p: two-sided exact sign test on the trials only one of the two won")
-    return "\n".join(lines)
+    return "\n".join([f"reference: {reference} ({sum(ref.values())}/{len(ref)} succeeded)",
+                      *format_columns(rows),
+                      "p: two-sided exact sign test on the trials only one of the two won"])
 
 
 @exit_on_user_error

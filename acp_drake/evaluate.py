@@ -143,7 +143,7 @@ def main(argv: list[str] | None = None) -> None:
         source = partial if partial.exists() else args.out
         if not source.exists():
             raise UserError(f"--resume: neither {partial} nor {args.out} exists")
-        earlier, earlier_version = finished_trials(source, setup, setup["policy_sha256"], trials)
+        earlier, earlier_version = finished_trials(source, setup, trials)
         resumed_from = {"file": str(source), "trials": len(earlier),
                         "code_version": earlier_version}
         print(f"resuming: {len(earlier)} of {len(trials)} trials already finished in {source}")
@@ -154,19 +154,21 @@ def main(argv: list[str] | None = None) -> None:
     todo = run_order([t for t in trials if trial_key(t.policy_name, t.scenario, t.seed)
                       not in done], args.seed_base)
 
-    def results_file(new: list[dict]) -> str:
-        """The results JSON of the earlier and the new summaries, in the plan's order."""
+    def results_of(new: list[dict]) -> dict:
+        """The results of the earlier and the new summaries, in the plan's order."""
         by_key = {trial_key(s["policy_name"], s["scenario"], s["seed"]): s
                   for s in [*earlier, *new]}
         summaries = [by_key[k] for t in trials
                      if (k := trial_key(t.policy_name, t.scenario, t.seed)) in by_key]
-        results = {**setup, "resumed_from": resumed_from,
-                   "complete": len(summaries) == len(trials), "trials": summaries,
-                   "table": aggregate(summaries)}
-        return json.dumps(_finite(results), indent=2, allow_nan=False) + "\n"
+        return {**setup, "resumed_from": resumed_from,
+                "complete": len(summaries) == len(trials), "trials": summaries,
+                "table": aggregate(summaries)}
+
+    def write(path: Path, results: dict) -> None:
+        write_atomically(path, json.dumps(_finite(results), indent=2, allow_nan=False) + "\n")
 
     def save_partial(new: list[dict]) -> None:
-        write_atomically(partial, results_file(new))
+        write(partial, results_of(new))
 
     try:
         new = run_trials(todo, args.workers, on_done=save_partial)
@@ -175,11 +177,10 @@ def main(argv: list[str] | None = None) -> None:
         print(f"interrupted{saved}: rerun the command with --resume to finish",
               file=sys.stderr)
         sys.exit(130)
-    text = results_file(new)
-    write_atomically(args.out, text)
+    results = results_of(new)
+    write(args.out, results)
     partial.unlink(missing_ok=True)
-    table = json.loads(text)["table"]
-    print(format_table(table, scenarios))
+    print(format_table(results["table"], scenarios))
     print(f"results written to {args.out}")
 
 

@@ -4,9 +4,9 @@ libraries, Ctrl-C left to the parent.
 A spawned child loads numpy (and its OpenBLAS) while it unpickles its first function, before
 any initializer can run, and OpenBLAS sizes its thread pool from the environment when it
 loads. Without a limit in the child's environment from the start, each worker keeps a second
-BLAS thread that spins beside the simulation: measured on a 2-core machine, a flipping
-policy rollout took twice the CPU time (25 s against 12 s for 3 simulated seconds). So the
-limits are put in the environment that the children inherit.
+BLAS thread that spins beside the simulation: on an idle 2-core machine, 3 simulated seconds
+of a flipping policy rollout took 16.3 s of CPU against 11.0 s with one thread
+(bench/bench_rollout.py). So the limits are put in the environment that the children inherit.
 """
 
 from __future__ import annotations

@@ -36,10 +36,11 @@ def trial_key(policy_name: str, scenario: str, seed: int) -> tuple[str, str, int
     return policy_name, scenario, int(seed)
 
 
-def finished_trials(source: Path, setup: dict, digests: dict[str, str],
+def finished_trials(source: Path, setup: dict,
                     planned: Iterable[Trial]) -> tuple[list[dict], dict | None]:
     """The summaries in an earlier results file `source` that are trials of `planned`, with
-    the same setup and checkpoint digests (crashed trials are left out: they run again), and
+    the same setup (SETUP_FIELDS) and checkpoint digests (`policy_sha256`; crashed trials are
+    left out: they run again), and
     the code_version that file recorded. UserError if the file is unreadable, was made with
     another setup or checkpoint, or holds trials outside `planned` (they would be lost)."""
     try:
@@ -51,7 +52,7 @@ def finished_trials(source: Path, setup: dict, digests: dict[str, str],
         if earlier.get(field) != setup[field]:
             raise UserError(f"--resume: {source} has {field} {earlier.get(field)!r}, this "
                             f"evaluation {setup[field]!r}; use another --out")
-    earlier_digests = earlier.get("policy_sha256") or {}
+    digests, earlier_digests = setup["policy_sha256"], earlier.get("policy_sha256") or {}
     for name, digest in digests.items():
         if name in earlier_digests and earlier_digests[name] != digest:
             raise UserError(f"--resume: {name} is not the checkpoint that {source} evaluated "

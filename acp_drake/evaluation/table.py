@@ -62,6 +62,15 @@ def _cell(entry: dict) -> str:
     return f"{entry['success_pct']:.0f} % [{lo:.0f}–{hi:.0f}]"
 
 
+def format_columns(rows: Sequence[Sequence[str]]) -> list[str]:
+    """Rows of cells as left-aligned text columns, the first row a header underlined."""
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip()
+             for row in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return lines
+
+
 def format_table(table: dict, scenarios: Sequence[str]) -> str:
     """A plain-text table: rows the scenarios and "overall", columns the policies, cells
     "success % [95 % interval]"; then each policy's failures."""
@@ -71,10 +80,7 @@ def format_table(table: dict, scenarios: Sequence[str]) -> str:
         rows.append([name, *(_cell(table[p]["per_scenario"][name])
                              if name in table[p]["per_scenario"] else "–" for p in policies)])
     rows.append(["overall", *(_cell(table[p]["overall"]) for p in policies)])
-    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-    lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip()
-             for row in rows]
-    lines.insert(1, "  ".join("-" * w for w in widths))
+    lines = format_columns(rows)
     n = {table[p]["overall"]["n"] for p in policies}
     lines.append(f"success % [95 % Wilson interval]; trials per policy: "
                  f"{'/'.join(map(str, sorted(n)))}")
