@@ -88,7 +88,7 @@ def first_contact(scenario, policy) -> dict | None:
                     force += info.F_Ac_W().translational()
             return force
 
-        contact = None
+        contact, pushes = None, []
         while root.get_time() < scenario.simulation_duration - 1e-9:
             simulator.AdvanceTo(root.get_time() + STEP_S)
             force = item_force()
@@ -99,16 +99,15 @@ def first_contact(scenario, policy) -> dict | None:
                 contact = {"time_s": root.get_time(),
                            "above_top_mm": 1000.0 * (p_I[2] - top),
                            "angle_deg": math.degrees(math.atan2(
-                               abs(force[2]), math.hypot(force[0], force[1]))),
-                           "forces": []}
+                               abs(force[2]), math.hypot(force[0], force[1])))}
             elif contact is not None:
-                contact["forces"].append(force)
+                pushes.append(force)
                 if root.get_time() >= contact["time_s"] + FOLLOW_S - 1e-9:
                     break
         if contact is None:
             return None
         R_WI = plant.EvalBodyPoseInWorld(plant_context, episode.item_body).rotation()
-        forces = np.array(contact.pop("forces") or [np.zeros(3)])
+        forces = np.array(pushes or [np.zeros(3)])
         mean = forces.mean(axis=0)
         contact.update(mean_push_N=float(np.linalg.norm(forces, axis=1).mean()),
                        lift_deg=math.degrees(math.atan2(mean[2], math.hypot(mean[0], mean[1]))),
