@@ -11,7 +11,9 @@ from types import SimpleNamespace
 import pytest
 
 from acp_drake.config import default_scenario_file, load_scenario
+from acp_drake.dataset.labelling import load_label_config
 from acp_drake.evaluate import main as evaluate_main
+from acp_drake.learning.labels import LabelConfig
 from acp_drake.policy.checkpoint import load_checkpoint, load_policy
 from acp_drake.policy.config import TASK_ARMS, VARIANTS, config_from_dict
 from acp_drake.policy.shipped import SHIPPED_DIR, shipped_policy_path
@@ -27,9 +29,11 @@ def test_the_four_variants_are_shipped(task):
 
 
 # The --scenario_text of each task's collection behind its shipped policies (README "Shipped
-# policies"): the wiping cameras sit beside the tool.
-COLLECTION_TEXT = {"flip": "{}", "wipe": "{wipe: {calm_hold_touch: true, hold_touch_slow_zone: "
-                   "0.0, hold_touch_lead: 0.03, camera: {mount: [0.0, 0.06, 0.04, -0.64, 0.0, "
+# policies"): the flipping teacher holds the item before letting go, the wiping cameras sit
+# beside the tool.
+COLLECTION_TEXT = {"flip": "{flip: {release_rest_time: 0.5}}",
+                   "wipe": "{wipe: {calm_hold_touch: true, hold_touch_slow_zone: 0.0, "
+                   "hold_touch_lead: 0.03, camera: {mount: [0.0, 0.06, 0.04, -0.64, 0.0, "
                    "3.1416]}}}"}
 
 
@@ -85,3 +89,11 @@ def test_the_two_baselines_are_one_network(task):
     assert stiff["model"].keys() == compliant["model"].keys()
     assert all(stiff["model"][k].equal(compliant["model"][k]) for k in stiff["model"])
     assert compliant["config"] == {**stiff["config"], "variant": "compliant"}
+
+
+def test_the_flipping_labels_depart_from_the_paper_in_f_max_only():
+    """policies/flip/label.yaml (README "Item flipping"): the paper's rule, its ramp ending at
+    2 N instead of 5 N."""
+    config = load_label_config(SHIPPED_DIR / "flip" / "label.yaml")
+    assert config.f_max == 2.0
+    assert dc.replace(config, f_max=LabelConfig().f_max) == LabelConfig()
