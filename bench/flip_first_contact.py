@@ -1,13 +1,14 @@
 """Where a flipping rollout's finger first meets the item, against where the teacher meets it.
 
-    python bench/flip_first_contact.py RESULTS.json [--policy NAME] [--failure F] [--limit N]
-        [--teacher]
+    python bench/flip_first_contact.py RESULTS.json [--policy NAME] [--failure F]
+        [--scenes-of OTHER.json] [--limit N] [--teacher]
 
 The teacher lifts an item by its far face: the finger's tip sphere pushes the face at mid
 height (flip_teacher.FlipGeometry), below the face's top edge. A finger that comes down on the
 top instead presses the item into the table, which no push turns. For each trial of a results
 file (`python -m acp_drake.evaluate --out`; `--policy` picks one of its policies, `--failure`
-one outcome, `none` for the successes) this re-runs the trial's episode until the finger first
+one outcome, `none` for the successes; with `--scenes-of`, the scenes where OTHER's first
+policy had that outcome) this re-runs the trial's episode until the finger first
 pushes the item with more than 0.5 N (the plant's hydroelastic contact between the two bodies)
 and prints where: the tip centre's height above the face's top edge and the force's angle from
 the horizontal (about 0 deg on the face, about 90 on the top); then, over the next second, the
@@ -120,6 +121,8 @@ def main() -> None:
     parser.add_argument("results", type=Path)
     parser.add_argument("--policy", help="policy_name in the file (default: its first)")
     parser.add_argument("--failure", help="only trials with this failure (none: successes)")
+    parser.add_argument("--scenes-of", type=Path, metavar="OTHER",
+                        help="the scenes where OTHER's first policy had --failure")
     parser.add_argument("--limit", type=int, default=0, help="at most this many trials")
     parser.add_argument("--teacher", action="store_true", help="the teacher on each scene too")
     args = parser.parse_args()
@@ -134,8 +137,18 @@ def main() -> None:
     results = json.loads(args.results.read_text())
     trials = results["trials"]
     name = args.policy or trials[0]["policy_name"]
-    chosen = [t for t in trials if t["policy_name"] == name and t["task"] == "flip"
-              and (args.failure is None or str(t["failure"]).lower() == args.failure.lower())]
+
+    def has_outcome(t: dict) -> bool:
+        return args.failure is None or str(t["failure"]).lower() == args.failure.lower()
+
+    chosen = [t for t in trials if t["policy_name"] == name and t["task"] == "flip"]
+    if args.scenes_of is None:
+        chosen = [t for t in chosen if has_outcome(t)]
+    else:
+        other = json.loads(args.scenes_of.read_text())["trials"]
+        scenes = {(o["scenario"], o["seed"]) for o in other
+                  if o["policy_name"] == other[0]["policy_name"] and has_outcome(o)}
+        chosen = [t for t in chosen if (t["scenario"], t["seed"]) in scenes]
     if args.limit:
         chosen = chosen[:args.limit]
     if not chosen:
