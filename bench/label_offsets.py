@@ -4,7 +4,8 @@
 
 Over every sample of the successful episodes whose stiffness label is below k_max (the label
 rule saw a force above f_min), prints the percentiles of the stiffness k and of the offset
-|virtual target - measured position|, and the shares of samples at k_min, above 1000 N/m and
+|virtual target - measured position| and of the labelled force k times that offset (the
+filtered force the label rule saw), and the shares of samples at k_min, above 1000 N/m and
 within 3 mm. A policy executes force as k times an offset: where labels put most of the
 contact at high k and a millimetre of offset, a millimetre of error in a predicted target is
 a newton or more of force.
@@ -43,9 +44,10 @@ def main() -> None:
     k, offset = np.concatenate(stiffness), 1000.0 * np.concatenate(offsets)
     print(f"{args.store}: {len(k)} samples in contact; labels f_min {params['f_min']} N, "
           f"f_max {params['f_max']} N, k {params['k_min']}-{params['k_max']} N/m")
+    force = k * offset / 1000.0
     for q in (10, 25, 50, 75, 90):
         print(f"  {q:2d} %: k {np.percentile(k, q):6.0f} N/m, offset "
-              f"{np.percentile(offset, q):5.1f} mm")
+              f"{np.percentile(offset, q):5.1f} mm, force {np.percentile(force, q):4.1f} N")
     print(f"  at k_min {100 * np.mean(k <= params['k_min'] + 1e-6):.0f} %, above 1000 N/m "
           f"{100 * np.mean(k > 1000):.0f} %, offset within 3 mm {100 * np.mean(offset < 3):.0f} %")
 

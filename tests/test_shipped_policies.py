@@ -91,9 +91,10 @@ def test_the_two_baselines_are_one_network(task):
     assert compliant["config"] == {**stiff["config"], "variant": "compliant"}
 
 
-def test_the_flipping_labels_depart_from_the_paper_in_f_max_only():
-    """policies/flip/label.yaml (README "Item flipping"): the paper's rule, its ramp ending at
-    2 N instead of 5 N."""
-    config = load_label_config(SHIPPED_DIR / "flip" / "label.yaml")
+@pytest.mark.parametrize("task", ["flip", "wipe"])
+def test_the_labels_depart_from_the_paper_in_f_max_only(task):
+    """policies/<task>/label.yaml (README "Item flipping", "Vase wiping"): the paper's rule,
+    its ramp ending at 2 N instead of 5 N."""
+    config = load_label_config(SHIPPED_DIR / task / "label.yaml")
     assert config.f_max == 2.0
     assert dc.replace(config, f_max=LabelConfig().f_max) == LabelConfig()
