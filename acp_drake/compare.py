@@ -10,12 +10,12 @@ in several files is named FILE:POLICY.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from acp_drake.cli import UserErrorParser, exit_on_user_error
 from acp_drake.errors import UserError
 from acp_drake.evaluation.pairing import pair, trials_by_key
+from acp_drake.evaluation.results_file import read_results
 from acp_drake.evaluation.resume import SETUP_FIELDS  # what must match for trials to pair
 from acp_drake.evaluation.stats import sign_test
 from acp_drake.evaluation.table import format_columns
@@ -36,11 +36,8 @@ def load_policies(paths: list[Path]) -> dict[str, dict]:
     each (scenario, seed) trial; UserError if a file is unreadable or the setups differ."""
     loaded, setup = [], None
     for path in paths:
-        try:
-            results = json.loads(path.read_text())
-            by_policy = trials_by_key(results["trials"])
-        except (OSError, ValueError, KeyError, TypeError) as e:
-            raise UserError(f"cannot read the trials of {path} ({e})") from None
+        results = read_results(path)
+        by_policy = trials_by_key(results["trials"])
         here = {f: results.get(f) for f in SETUP_FIELDS}
         if setup is not None and here != setup[1]:
             field = next(f for f in SETUP_FIELDS if here[f] != setup[1][f])

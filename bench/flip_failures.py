@@ -11,12 +11,11 @@ per kind and how many of them had turned past `--past` degrees before falling ba
 from __future__ import annotations
 
 import argparse
-import json
 from collections import Counter
 from pathlib import Path
 
 from acp_drake.cli import exit_on_user_error
-from acp_drake.errors import UserError
+from acp_drake.evaluation.results_file import read_results
 from acp_drake.tasks.flip_objects import ITEM_KINDS, TRAIN_ITEMS, UNSEEN_ITEMS
 
 UNTOUCHED_N = 1.0
@@ -28,12 +27,7 @@ def main() -> None:
     parser.add_argument("results", type=Path)
     parser.add_argument("--past", type=float, default=70.0)
     args = parser.parse_args()
-    try:
-        results = json.loads(args.results.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise UserError(f"cannot read {args.results}: {e}") from None
-    if results.get("task") != "flip":
-        raise UserError(f"{args.results} is not a flipping results file")
+    results = read_results(args.results, task="flip")
     kind = {item.name: item.kind for item in TRAIN_ITEMS + UNSEEN_ITEMS}
     trials = results["trials"]
     print(f"{'variant':10s} " + "  ".join(f"{k + ' flipped':>16s}" for k in ITEM_KINDS)

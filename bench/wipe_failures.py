@@ -12,23 +12,16 @@ alike: the same outcome, remaining mark and peak force.
 from __future__ import annotations
 
 import argparse
-import json
 from collections import Counter
 from pathlib import Path
 
 from acp_drake.cli import exit_on_user_error
-from acp_drake.errors import UserError
+from acp_drake.evaluation.results_file import read_results
 
 
 def read_trials(path: Path) -> list[dict]:
     """The trials of a wiping results file; UserError if it is not one."""
-    try:
-        results = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise UserError(f"cannot read {path}: {e}") from None
-    if results.get("task") != "wipe":
-        raise UserError(f"{path} is not a wiping results file")
-    return results["trials"]
+    return read_results(path, task="wipe")["trials"]
 
 
 def key(trial: dict) -> tuple:
