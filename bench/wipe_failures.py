@@ -4,7 +4,8 @@
 
 Per variant: the force-limit trips by arm (the one with the higher peak force) and how many
 came in the first `--early` seconds (both sponges' first contact), the trials with mark left,
-and those in which not one mark cell was wiped (the remaining area is the drawn one). With
+and those in which not one mark cell was wiped (the remaining area is the drawn one); then
+the mark-left trials by their number of wipes (one stroke and a stop, or several). With
 `--same-as`, how many of the trials both files ran (same variant, scenario and seed) ended
 alike: the same outcome, remaining mark and peak force.
 """
@@ -54,6 +55,11 @@ def main() -> None:
                         and t["remaining_mark_cm2"] == t["initial_mark_cm2"] for t in mine)
         tripped = f"{len(trips)} ({arm[0]} / {arm[1]}; {early})"
         print(f"{name:10s} {len(mine):6d}  {tripped:44s} {left:9d}  {untouched:13d}")
+    print(f"\n{'variant':10s} mark left after 0 / 1 / 2 / 3+ wipes")
+    for name in dict.fromkeys(t["policy_name"] for t in trials):
+        wipes = Counter(min(t["wipes"], 3) for t in trials
+                        if t["policy_name"] == name and t["failure"] == "mark_left")
+        print(f"{name:10s} " + " / ".join(str(wipes[k]) for k in range(4)))
     if args.same_as:
         old = {key(t): outcome(t) for t in read_trials(args.same_as)}
         shared = [t for t in trials if key(t) in old]

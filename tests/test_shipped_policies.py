@@ -98,3 +98,20 @@ def test_the_labels_depart_from_the_paper_in_f_max_only(task):
     config = load_label_config(SHIPPED_DIR / task / "label.yaml")
     assert config.f_max == 2.0
     assert dc.replace(config, f_max=LabelConfig().f_max) == LabelConfig()
+
+
+@pytest.mark.parametrize("task", ["flip", "wipe"])
+def test_the_four_variants_saw_the_same_demonstrations(task):
+    """The issue's "trained on the same data": one episode split of the same seeds, and the
+    normaliser fitted on it is the same wherever two variants see the same quantity (pose for
+    all; the spectrogram for acp and the baselines; the actions for acp and acp_conv)."""
+    records = {v: load_checkpoint(shipped_policy_path(task, v)) for v in VARIANTS}
+    acp = records["acp"]
+    for variant, record in records.items():
+        for field in ("train_episodes", "val_episodes", "episode_seeds"):
+            assert record["dataset"][field] == acp["dataset"][field], (variant, field)
+        shared = ["pose_scale", "pose_offset"]
+        shared += {"acp_conv": ["action_scale", "action_offset"]}.get(
+            variant, ["force_scale", "force_offset"] if variant != "acp" else [])
+        for key in shared:
+            assert record["normalizer"][key] == acp["normalizer"][key], (variant, key)
