@@ -149,6 +149,7 @@ def test_info_and_check_commands(two_episodes, tmp_path: Path) -> None:
     assert "episode_0000" in ok.stdout and "episode_0001" in ok.stdout
     assert "total: 2 episodes (1 successful, 0 labelled)" in ok.stdout
     assert "robot 500 Hz, wrench 1000 Hz, camera 10 Hz" in ok.stdout
+    assert "episodes by their wipes: 2 with 2" in ok.stdout  # the synthetic episodes' two wipes
     damage(path, "missing-chunk")
     bad = subprocess.run([sys.executable, "-m", "acp_drake.dataset", "info", str(path)],
                          capture_output=True, text=True, timeout=120)

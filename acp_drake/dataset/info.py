@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses as dc
+from collections import Counter
 from pathlib import Path
 
 import zarr
@@ -25,6 +26,7 @@ class EpisodeRow:
     frames: int  # per camera
     labelled: str  # "", "3-D" or "6-D"
     bytes: int
+    wipes: int | None = None  # the wiping strokes the teacher made (wiping stores)
 
 
 def episode_rows(path: Path, deep: bool = False) -> list[EpisodeRow]:
@@ -44,7 +46,7 @@ def episode_rows(path: Path, deep: bool = False) -> list[EpisodeRow]:
             pose_samples=group[f"{robot}/{layout.ROBOT_TIME}"].shape[0],
             wrench_samples=group[f"{robot}/{layout.WRENCH_TIME}"].shape[0], frames=frames,
             labelled="" if labels is None else ("6-D" if labels.get("six_d") else "3-D"),
-            bytes=store.disk_bytes(path / name)))
+            bytes=store.disk_bytes(path / name), wipes=attrs["metrics"].get("wipes")))
     return rows
 
 
@@ -85,4 +87,8 @@ def format_info(path: Path, deep: bool = False) -> str:
                  f"demonstrations; per arm {sum(r.pose_samples for r in rows)} robot and "
                  f"{sum(r.wrench_samples for r in rows)} wrench samples, "
                  f"{sum(r.frames for r in rows)} frames; {_size(store.disk_bytes(path))} on disk")
+    wipes = Counter(r.wipes for r in rows if r.wipes is not None)
+    if wipes:  # how often the demonstrations stroke again over what one wipe left
+        lines.append("episodes by their wipes: " + ", ".join(
+            f"{count} with {n}" for n, count in sorted(wipes.items())))
     return "\n".join(lines)
