@@ -21,12 +21,14 @@ torch thread as in an evaluation worker, so its rollout up to the contact is the
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import tempfile
 from collections import Counter
 from pathlib import Path
+
+from acp_drake.cli import exit_on_user_error
+from acp_drake.evaluation.results_file import read_results
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # as in an evaluation worker
 
@@ -116,6 +118,7 @@ def first_contact(scenario, policy) -> dict | None:
         return contact
 
 
+@exit_on_user_error
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("results", type=Path)
@@ -134,7 +137,7 @@ def main() -> None:
     from acp_drake.run import load_trained_policy
 
     torch.set_num_threads(1)
-    results = json.loads(args.results.read_text())
+    results = read_results(args.results, task="flip")
     trials = results["trials"]
     name = args.policy or trials[0]["policy_name"]
 
@@ -145,7 +148,7 @@ def main() -> None:
     if args.scenes_of is None:
         chosen = [t for t in chosen if has_outcome(t)]
     else:
-        other = json.loads(args.scenes_of.read_text())["trials"]
+        other = read_results(args.scenes_of, task="flip")["trials"]
         scenes = {(o["scenario"], o["seed"]) for o in other
                   if o["policy_name"] == other[0]["policy_name"] and has_outcome(o)}
         chosen = [t for t in chosen if (t["scenario"], t["seed"]) in scenes]

@@ -105,13 +105,13 @@ def test_the_four_variants_saw_the_same_demonstrations(task):
     """The issue's "trained on the same data": one episode split of the same seeds, and the
     normaliser fitted on it is the same wherever two variants see the same quantity (pose for
     all; the spectrogram for acp and the baselines; the actions for acp and acp_conv)."""
-    records = {v: load_checkpoint(shipped_policy_path(task, v)) for v in VARIANTS}
-    acp = records["acp"]
-    for variant, record in records.items():
+    shared_with_acp = {"acp_conv": ["action_scale", "action_offset"],
+                       "stiff": ["force_scale", "force_offset"],
+                       "compliant": ["force_scale", "force_offset"]}
+    acp = load_checkpoint(shipped_policy_path(task, "acp"))
+    for variant, shared in shared_with_acp.items():
+        record = load_checkpoint(shipped_policy_path(task, variant))
         for field in ("train_episodes", "val_episodes", "episode_seeds"):
             assert record["dataset"][field] == acp["dataset"][field], (variant, field)
-        shared = ["pose_scale", "pose_offset"]
-        shared += {"acp_conv": ["action_scale", "action_offset"]}.get(
-            variant, ["force_scale", "force_offset"] if variant != "acp" else [])
-        for key in shared:
+        for key in ["pose_scale", "pose_offset", *shared]:
             assert record["normalizer"][key] == acp["normalizer"][key], (variant, key)

@@ -5,11 +5,11 @@ an earlier complete `--out`) and runs only the trials it lacks."""
 from __future__ import annotations
 
 import hashlib
-import json
 from collections.abc import Iterable
 from pathlib import Path
 
 from acp_drake.errors import UserError
+from acp_drake.evaluation.results_file import read_results
 from acp_drake.evaluation.runner import Trial
 
 # What must be equal for an earlier file's trials to be the trials this evaluation would run.
@@ -44,10 +44,10 @@ def finished_trials(source: Path, setup: dict,
     the code_version that file recorded. UserError if the file is unreadable, was made with
     another setup or checkpoint, or holds trials outside `planned` (they would be lost)."""
     try:
-        earlier = json.loads(Path(source).read_text())
-        trials = earlier["trials"]
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        raise UserError(f"--resume: cannot read the trials of {source} ({e})") from None
+        earlier = read_results(source)
+    except UserError as e:
+        raise UserError(f"--resume: {e}") from None
+    trials = earlier["trials"]
     for field in SETUP_FIELDS:
         if earlier.get(field) != setup[field]:
             raise UserError(f"--resume: {source} has {field} {earlier.get(field)!r}, this "
