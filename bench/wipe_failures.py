@@ -4,7 +4,8 @@
 
 Per variant: the force-limit trips by arm (the one with the higher peak force) and how many
 came in the first `--early` seconds (both sponges' first contact), the trials with mark left,
-and those in which not one mark cell was wiped (the remaining area is the drawn one); then
+those in which not one mark cell was wiped (the remaining area is the drawn one) and the
+trial time (the trials' wall time summed, over all workers) [s]; then
 the mark-left trials by their number of wipes (one stroke and a stop, or several). With
 `--same-as`, how many of the trials both files ran (same variant, scenario and seed) ended
 alike: the same outcome, remaining mark and peak force.
@@ -43,7 +44,7 @@ def main() -> None:
     args = parser.parse_args()
     trials = read_trials(args.results)
     print(f"{'variant':10s} trials  force limit (wiping / holding; first {args.early:g} s)  "
-          "mark left  no cell wiped")
+          "mark left  no cell wiped  trial time")
     for name in dict.fromkeys(t["policy_name"] for t in trials):
         mine = [t for t in trials if t["policy_name"] == name]
         trips = [t for t in mine if t["failure"] == "force_limit"]
@@ -54,7 +55,9 @@ def main() -> None:
         untouched = sum(t.get("initial_mark_cm2", 0.0) > 0.0
                         and t["remaining_mark_cm2"] == t["initial_mark_cm2"] for t in mine)
         tripped = f"{len(trips)} ({arm[0]} / {arm[1]}; {early})"
-        print(f"{name:10s} {len(mine):6d}  {tripped:44s} {left:9d}  {untouched:13d}")
+        seconds = sum(t.get("wall_time_s", 0.0) for t in mine)
+        print(f"{name:10s} {len(mine):6d}  {tripped:44s} {left:9d}  {untouched:13d}  "
+              f"{seconds:10.0f}")
     print(f"\n{'variant':10s} mark left after 0 / 1 / 2 / 3+ wipes")
     for name in dict.fromkeys(t["policy_name"] for t in trials):
         wipes = Counter(min(t["wipes"], 3) for t in trials
