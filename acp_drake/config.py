@@ -207,6 +207,14 @@ class WipeTaskConfig:
     wiper_start_time: float = 0.0
     stroke_speed: list[float] = dc.field(default_factory=lambda: [0.03, 0.06])
     max_strokes: int = 5
+    # Recovery demonstrations: in this share of the episodes (drawn per episode) the teacher's
+    # first stroke stops part-way across the mark, its sponge covering `short_first_stroke_reach`
+    # (a range, drawn) of the dirty cells' arc, so that a second stroke wipes what the first
+    # left. Without them almost every demonstration cleans its mark in one stroke and goes home,
+    # and a policy whose one stroke leaves part of the mark has never seen a stroke again.
+    # 0: every first stroke spans the mark (and the episode's other draws are as without it).
+    short_first_stroke_share: float = 0.0
+    short_first_stroke_reach: list[float] = dc.field(default_factory=lambda: [0.0, 0.4])
     # Your own vase: a surface of revolution of this height [m] through these radii [m] at
     # evenly spaced heights, bottom to top (at least 3), instead of a random one. Empty: random.
     vase_height: float = 0.22
@@ -353,6 +361,13 @@ class Scenario:
         if self.wipe.wiper_start_time < 0:
             raise UserError(f"wipe.wiper_start_time must not be negative, got "
                             f"{self.wipe.wiper_start_time}")
+        if not 0.0 <= self.wipe.short_first_stroke_share <= 1.0:
+            raise UserError(f"wipe.short_first_stroke_share must be in [0, 1], got "
+                            f"{self.wipe.short_first_stroke_share}")
+        reach = self.wipe.short_first_stroke_reach
+        if len(reach) != 2 or not 0.0 <= reach[0] <= reach[1] < 1.0:
+            raise UserError(f"wipe.short_first_stroke_reach needs two shares 0 <= low <= high < 1, "
+                            f"got {reach}")
         if self.flip.scenario not in FLIP_SCENARIOS:
             raise UserError(f"unknown flip scenario {self.flip.scenario!r} (choose from "
                             f"{', '.join(FLIP_SCENARIOS)})")

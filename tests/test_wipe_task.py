@@ -26,7 +26,9 @@ from acp_drake.tasks.wipe_teacher import (
     APPROACH_LEAD,
     CLEAN_HALF_BAND,
     MAX_FACING_ANGLE,
+    SPONGE_HALF_WIDTH,
     STANDOFF,
+    STROKE_LEAD,
     TOUCH_LEAD,
     HoldPlan,
     VaseSurface,
@@ -151,11 +153,11 @@ def test_tool_never_points_up_more_than_the_wrist_clearance_allows():
     np.testing.assert_allclose(flush[:, 2], -normal / np.linalg.norm(normal))
 
 
-def _plan(shape: VaseShape, grid) -> WipePlan:
+def _plan(shape: VaseShape, grid, first_stroke_reach: float = 1.0) -> WipePlan:
     """A wiping plan for a vase at the origin with the arm's home towards -y."""
     return WipePlan(VaseSurface(shape, 0), grid, force=5.0, speed=0.04, max_strokes=5,
                     start_time=0.0, on_force=0.8, off_force=0.3,
-                    home=np.array([0.0, -0.3, 0.1]))
+                    home=np.array([0.0, -0.3, 0.1]), first_stroke_reach=first_stroke_reach)
 
 
 def test_next_stroke_covers_a_rim_the_last_one_left():
@@ -169,6 +171,54 @@ def test_next_stroke_covers_a_rim_the_last_one_left():
     assert plan._plan_stroke(state, obs)
     rims = [grid.z[:3], grid.z[-3:]]
     assert any(np.all(np.abs(rim - state[5]) <= CLEAN_HALF_BAND) for rim in rims)
+
+
+def test_a_short_first_stroke_leaves_the_far_part_of_the_mark_for_the_next():
+    shape = VaseShape(height=0.22, radii=(0.07, 0.07, 0.07))
+    grid = make_grid(shape, (-math.pi / 2 - 0.9, -math.pi / 2 + 0.9), (0.08, 0.12))
+    grid.dirty[:, 5:-5] = True  # 8 cm of arc
+    dirty_lo = grid.theta0 + 5 * grid.dtheta
+    dirty_hi = grid.theta0 + (grid.shape[1] - 5) * grid.dtheta
+    obs = SimpleNamespace(task_info=grid.dirty.ravel().astype(float), body_poses=[RigidTransform()])
+    full, short = _plan(shape, grid), _plan(shape, grid, first_stroke_reach=0.3)
+    s_full, s_short = full.initial_state(), short.initial_state()
+    assert full._plan_stroke(s_full, obs) and short._plan_stroke(s_short, obs)
+    assert s_short[3] == pytest.approx(s_full[3]) and s_full[3] < s_full[4]  # same start
+    # The sponge's leading edge (half its width and the hand's lead ahead of the TCP) stops 30 %
+    # of the way across the dirty arc; the full stroke runs past its far end.
+    edge = s_short[4] + (SPONGE_HALF_WIDTH + STROKE_LEAD) / 0.07
+    assert edge == pytest.approx(dirty_lo + 0.3 * (dirty_hi - dirty_lo))
+    assert s_full[4] > dirty_hi
+    # Only the first stroke is short: the next one (the mark's far part left) spans what is left.
+    grid.dirty[:, : grid.shape[1] // 2] = False
+    s_short[1] = 1
+    obs.task_info = grid.dirty.ravel().astype(float)
+    assert short._plan_stroke(s_short, obs)
+    assert s_short[3] > dirty_hi > grid.theta0 + grid.shape[1] // 2 * grid.dtheta > s_short[4]
+
+
+def test_a_short_first_stroke_is_drawn_only_for_its_share_and_leaves_other_draws_alone():
+    def scene(text: str, seed: int):
+        scenario = load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml",
+                                 scenario_text=f"{{wipe: {{scenario: train, {text}}}}}")
+        return draw_scene(scenario.wipe, np.random.default_rng(seed))
+
+    reaches = [scene("short_first_stroke_share: 0.5", seed).first_stroke_reach
+               for seed in range(40)]
+    short = [r for r in reaches if r < 1.0]
+    assert 10 <= len(short) <= 30 and all(0.0 <= r <= 0.4 for r in short)
+    for seed in range(3):
+        plain, recovery = scene("short_first_stroke_share: 0.0", seed), scene(
+            "short_first_stroke_share: 1.0", seed)
+        assert plain.first_stroke_reach == 1.0 and recovery.first_stroke_reach < 1.0
+        assert (plain.press_force, plain.stroke_speed) == (recovery.press_force,
+                                                           recovery.stroke_speed)
+        np.testing.assert_array_equal(plain.mark.dirty, recovery.mark.dirty)
+    for text, problem in (("short_first_stroke_share: 1.5", "share must be in"),
+                          ("short_first_stroke_reach: [0.5, 0.2]", "0 <= low <= high < 1")):
+        with pytest.raises(UserError, match=problem):
+            load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml",
+                          scenario_text=f"{{wipe: {{{text}}}}}")
 
 
 def test_a_users_own_vase_replaces_the_random_one():

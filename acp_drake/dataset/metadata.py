@@ -32,7 +32,8 @@ def describe_objects(episode: WipeEpisode | FlipEpisode) -> dict[str, Any]:
                      "rgba": list(mark.rgba), "cells": int(np.count_nonzero(mark.dirty)),
                      "area_cm2": remaining_area_cm2(mark), "strokes": len(mark.strokes),
                      "brush_width": mark.brush_width, "theta_centre": mark.theta_centre},
-            "teacher": {"press_force": scene.press_force, "stroke_speed": scene.stroke_speed},
+            "teacher": {"press_force": scene.press_force, "stroke_speed": scene.stroke_speed,
+                        "first_stroke_reach": scene.first_stroke_reach},
         }
     return {
         "item": scene.item, "item_pose": pose7(scene.X_WI),

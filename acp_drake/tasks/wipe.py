@@ -50,6 +50,8 @@ class WipeScene:
     mark: MarkGrid
     press_force: float
     stroke_speed: float
+    # The share of the mark's dirty arc the teacher's first stroke covers (1: all of it).
+    first_stroke_reach: float = 1.0
     mark_geometry: dict[tuple[int, int], GeometryId] = dc.field(default_factory=dict)
     mark_initial: MarkGrid | None = None  # a copy of the mark as drawn, for the metrics
 
@@ -89,10 +91,17 @@ def draw_scene(config: WipeTaskConfig, rng: np.random.Generator) -> WipeScene:
     X_WV = RigidTransform(RollPitchYaw(0.0, 0.0, yaw), [xy[0], xy[1], 0.0])
     mark = make_mark(shape, rng, MARK_SIZE_OF_SCENARIO[config.scenario],
                      theta_centre=-math.pi / 2 - yaw)
+    press_force = float(rng.uniform(*config.press_force))
+    stroke_speed = float(rng.uniform(*config.stroke_speed))
+    reach = 1.0
+    if config.short_first_stroke_share > 0.0:  # drawn only then: other stores' draws unchanged
+        short = rng.uniform() < config.short_first_stroke_share
+        reach_drawn = float(rng.uniform(*config.short_first_stroke_reach))
+        reach = reach_drawn if short else 1.0
     return WipeScene(shape=shape, X_WV=X_WV, mark=mark,
                      mark_initial=dc.replace(mark, dirty=mark.dirty.copy()),
-                     press_force=float(rng.uniform(*config.press_force)),
-                     stroke_speed=float(rng.uniform(*config.stroke_speed)))
+                     press_force=press_force, stroke_speed=stroke_speed,
+                     first_stroke_reach=reach)
 
 
 def foot_radius(shape: VaseShape) -> float:

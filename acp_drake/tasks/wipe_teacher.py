@@ -82,6 +82,15 @@ def tool_rotation_facing(normal_W: np.ndarray, up_W: np.ndarray,
     return np.column_stack([x, np.cross(z, x), z])
 
 
+def short_stroke_end(start: float, dirty_lo: float, dirty_hi: float, reach: float,
+                     radius: float) -> float:
+    """The vase angle where a stroke from `start` (below dirty_lo) stops so that its sponge's
+    leading edge, with the hand's lead, ends `reach` of the way across [dirty_lo, dirty_hi];
+    never within 1 cm of arc from the start."""
+    edge = dirty_lo + reach * (dirty_hi - dirty_lo)
+    return max(edge - (SPONGE_HALF_WIDTH + STROKE_LEAD) / radius, start + 0.01 / radius)
+
+
 @dc.dataclass
 class VaseSurface:
     """The vase's surface in world, from its shape and current pose."""
@@ -200,7 +209,9 @@ class WipePlan:
     Per stroke: approach a point STANDOFF off the surface at the stroke's start, move in until
     the sponge touches, slide along the vase's circumference across the mark while pushing with
     `force` along the normal, then lift off. Strokes are planned from the remaining mark's cells
-    (privileged knowledge), alternating direction, at most `max_strokes`.
+    (privileged knowledge), alternating direction, at most `max_strokes`. A `first_stroke_reach`
+    below 1 stops the first stroke part-way: its sponge covers that share of the dirty cells'
+    arc, and the next stroke comes back for the rest (a recovery demonstration).
     """
 
     # state: phase, stroke count, phase start time, stroke theta from, to, z, current theta
@@ -210,12 +221,13 @@ class WipePlan:
 
     def __init__(self, surface: VaseSurface, mark: MarkGrid, *, force: float, speed: float,
                  max_strokes: int, start_time: float, on_force: float, off_force: float,
-                 home: np.ndarray) -> None:
+                 home: np.ndarray, first_stroke_reach: float = 1.0) -> None:
         self._surface, self._mark = surface, mark
         self._force, self._speed = force, speed
         self._max_strokes, self._start = max_strokes, start_time
         self._on, self._off = on_force, off_force
         self._home = np.asarray(home, dtype=float)
+        self._first_reach = float(first_stroke_reach)
 
     def initial_state(self) -> np.ndarray:
         return np.array([self.WAIT, 0, 0, 0, 0, 0, 0], dtype=float)
@@ -247,12 +259,15 @@ class WipePlan:
         cols = np.flatnonzero(grid_now.dirty[np.abs(grid.z - z) <= CLEAN_HALF_BAND].any(axis=0))
         r = float(self._surface.shape.radius(z))
         margin = (SPONGE_HALF_WIDTH + 0.01) / r
-        lo = grid.theta0 + cols.min() * grid.dtheta - margin
-        hi = grid.theta0 + (cols.max() + 1) * grid.dtheta + margin
+        dirty_arc = (grid.theta0 + cols.min() * grid.dtheta,
+                     grid.theta0 + (cols.max() + 1) * grid.dtheta)
+        lo, hi = dirty_arc[0] - margin, dirty_arc[1] + margin
         facing = self._facing_theta(obs.body_poses, 0.5 * (lo + hi))
         lo, hi = max(lo, facing - MAX_FACING_ANGLE), min(hi, facing + MAX_FACING_ANGLE)
         if hi - lo < 2.0 * margin:  # the mark has turned away out of reach
             return False
+        if state[1] == 0 and self._first_reach < 1.0:
+            hi = min(hi, short_stroke_end(lo, *dirty_arc, self._first_reach, r))
         span = (hi, lo) if state[1] % 2 == 1 else (lo, hi)
         state[3], state[4], state[5], state[6] = span[0], span[1], z, span[0]
         return True
