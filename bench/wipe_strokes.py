@@ -1,12 +1,14 @@
 """Where the wiping sponge touched the vase, against where the mark is, in one episode.
 
     python bench/wipe_strokes.py [--policy teacher|acp|PATH] [--scenario small_mark]
-        [--seed 1000000] [--duration 14]
+        [--seed 1000000] [--duration 14] [--every S]
 
 Runs one wiping episode (cameras on for a policy, as in an evaluation) and prints the mark's
 cells (height up the vase and angle about its axis, vase frame at the start), then each stretch
 of at least 0.1 s in which the wiping arm's sensor reads above 0.8 N (a contact, or early on
 the hand's own acceleration): when, the tool centre's height and angle range, and the force.
+With `--every S`, also where the tool centre was every S seconds: its height and angle and its
+distance outside the vase's surface (a sponge that never touches: how far off it stayed).
 Last, the episode's success, failure and wipes.
 """
 
@@ -39,6 +41,8 @@ def main() -> None:
     parser.add_argument("--scenario", default="small_mark")
     parser.add_argument("--seed", type=int, default=1_000_000)
     parser.add_argument("--duration", type=float, default=14.0)
+    parser.add_argument("--every", type=float, default=0.0,
+                        help="also print the tool centre's place every this many seconds")
     args = parser.parse_args()
     path = None if args.policy == "teacher" else policy_file(args.policy, "wipe")
     policy = None if path is None else load_trained_policy(path, "wipe")
@@ -76,6 +80,14 @@ def main() -> None:
                   f"{z.min():.1f}-{z.max():.1f} cm up, angle {angle.min():.2f}-{angle.max():.2f}"
                   f" rad, force mean {force[start:end].mean():.1f} N, peak "
                   f"{force[start:end].max():.1f} N")
+        if args.every > 0:
+            step = max(1, round(args.every / PERIOD))
+            for i in range(0, len(times), step):
+                z = float(np.clip(p_V[i, 2], 0.0, scene.shape.height))
+                gap = np.hypot(p_V[i, 0], p_V[i, 1]) - float(scene.shape.radius(z))
+                print(f"t {times[i]:5.2f} s: tool centre {p_V[i, 2] * 100:5.1f} cm up, angle "
+                      f"{np.arctan2(p_V[i, 1], p_V[i, 0]):5.2f} rad, {gap * 100:5.1f} cm outside"
+                      f" the surface, force {force[i]:4.1f} N")
         summary = episode.summarize(context)
         print(json.dumps({k: summary.get(k) for k in ("success", "failure", "wipes",
                                                       "initial_mark_cm2", "remaining_mark_cm2")}))
