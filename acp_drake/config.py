@@ -212,7 +212,9 @@ class WipeTaskConfig:
     # (a range, drawn) of the dirty cells' arc, so that a second stroke wipes what the first
     # left. Without them almost every demonstration cleans its mark in one stroke and goes home,
     # and a policy whose one stroke leaves part of the mark has never seen a stroke again.
-    # 0: every first stroke spans the mark (and the episode's other draws are as without it).
+    # 0: every first stroke spans the mark. The share is drawn after the scene's other draws:
+    # a share above 0 leaves the vase, its pose, the mark, force and speed as they are for the
+    # seed (not the perturbation scenarios' push, drawn after it).
     short_first_stroke_share: float = 0.0
     short_first_stroke_reach: list[float] = dc.field(default_factory=lambda: [0.0, 0.4])
     # Your own vase: a surface of revolution of this height [m] through these radii [m] at

@@ -94,7 +94,7 @@ def draw_scene(config: WipeTaskConfig, rng: np.random.Generator) -> WipeScene:
     press_force = float(rng.uniform(*config.press_force))
     stroke_speed = float(rng.uniform(*config.stroke_speed))
     reach = 1.0
-    if config.short_first_stroke_share > 0.0:  # drawn only then: other stores' draws unchanged
+    if config.short_first_stroke_share > 0.0:  # drawn last, and only then: the scene as before
         short = rng.uniform() < config.short_first_stroke_share
         reach_drawn = float(rng.uniform(*config.short_first_stroke_reach))
         reach = reach_drawn if short else 1.0
