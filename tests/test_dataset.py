@@ -141,6 +141,19 @@ def test_a_damaged_chunk_is_found_by_check(two_episodes) -> None:
         format_info(path, deep=True)
 
 
+def test_info_counts_the_recovery_episodes_by_their_wipes(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    episodes = [synthetic_episode(rng, seed=s) for s in range(3)]
+    for episode, reach in zip(episodes, (0.3, 1.0, 0.1), strict=True):
+        episode.attrs["objects"]["teacher"] = {"first_stroke_reach": reach}
+    episodes[2].attrs["metrics"]["wipes"] = 1
+    text = format_info(make_store(tmp_path / "data.zarr", episodes))
+    assert "episodes by their wipes: 1 with 1, 2 with 2" in text
+    assert "of them with the first stroke cut short: 1 with 1, 1 with 2" in text
+    assert "cut short" not in format_info(make_store(tmp_path / "plain.zarr", [
+        synthetic_episode(rng, seed=9)]))
+
+
 def test_info_and_check_commands(two_episodes, tmp_path: Path) -> None:
     path, _ = two_episodes
     ok = subprocess.run([sys.executable, "-m", "acp_drake.dataset", "check", str(path)],

@@ -27,6 +27,8 @@ class EpisodeRow:
     labelled: str  # "", "3-D" or "6-D"
     bytes: int
     wipes: int | None = None  # the wiping strokes the teacher made (wiping stores)
+    # the share of the mark the teacher's first stroke covered (below 1: a recovery episode)
+    first_stroke_reach: float | None = None
 
 
 def episode_rows(path: Path, deep: bool = False) -> list[EpisodeRow]:
@@ -46,7 +48,9 @@ def episode_rows(path: Path, deep: bool = False) -> list[EpisodeRow]:
             pose_samples=group[f"{robot}/{layout.ROBOT_TIME}"].shape[0],
             wrench_samples=group[f"{robot}/{layout.WRENCH_TIME}"].shape[0], frames=frames,
             labelled="" if labels is None else ("6-D" if labels.get("six_d") else "3-D"),
-            bytes=store.disk_bytes(path / name), wipes=attrs["metrics"].get("wipes")))
+            bytes=store.disk_bytes(path / name), wipes=attrs["metrics"].get("wipes"),
+            first_stroke_reach=attrs.get("objects", {}).get("teacher", {}).get(
+                "first_stroke_reach")))
     return rows
 
 
@@ -91,4 +95,9 @@ def format_info(path: Path, deep: bool = False) -> str:
     if wipes:  # how often the demonstrations stroke again over what one wipe left
         lines.append("episodes by their wipes: " + ", ".join(
             f"{count} with {n}" for n, count in sorted(wipes.items())))
+    short = Counter(r.wipes for r in rows if r.wipes is not None
+                    and r.first_stroke_reach is not None and r.first_stroke_reach < 1.0)
+    if short:  # the recovery episodes (wipe.short_first_stroke_share) among them
+        lines.append("of them with the first stroke cut short: " + ", ".join(
+            f"{count} with {n}" for n, count in sorted(short.items())))
     return "\n".join(lines)
