@@ -217,6 +217,11 @@ class WipeTaskConfig:
     # seed (not the perturbation scenarios' push, drawn after it).
     short_first_stroke_share: float = 0.0
     short_first_stroke_reach: list[float] = dc.field(default_factory=lambda: [0.0, 0.4])
+    # Back and forth: above 0, every teacher stroke runs this much [m] below the height the
+    # mark asks for, half of it, and comes back without lifting as far above it, so that one
+    # wipe cleans a band this much taller (the stroke's own about 4.4 cm) and a policy whose
+    # height is off by up to half of it still covers the mark. 0: one way, then lift.
+    return_stroke_offset: float = 0.0
     # Your own vase: a surface of revolution of this height [m] through these radii [m] at
     # evenly spaced heights, bottom to top (at least 3), instead of a random one. Empty: random.
     vase_height: float = 0.22
@@ -363,6 +368,9 @@ class Scenario:
         if self.wipe.wiper_start_time < 0:
             raise UserError(f"wipe.wiper_start_time must not be negative, got "
                             f"{self.wipe.wiper_start_time}")
+        if not 0.0 <= self.wipe.return_stroke_offset <= 0.044:
+            raise UserError(f"wipe.return_stroke_offset must be in [0, 0.044] m (at most the "
+                            f"band a stroke cleans), got {self.wipe.return_stroke_offset}")
         if not 0.0 <= self.wipe.short_first_stroke_share <= 1.0:
             raise UserError(f"wipe.short_first_stroke_share must be in [0, 1], got "
                             f"{self.wipe.short_first_stroke_share}")

@@ -43,11 +43,15 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=14.0)
     parser.add_argument("--every", type=float, default=0.0,
                         help="also print the tool centre's place every this many seconds")
+    parser.add_argument("--return-offset", type=float, default=0.0,
+                        help="the teacher's wipe.return_stroke_offset [m] (back and forth)")
     args = parser.parse_args()
     path = None if args.policy == "teacher" else policy_file(args.policy, "wipe")
     policy = None if path is None else load_trained_policy(path, "wipe")
     scenario = trial_scenario(Trial("wipe", args.policy, str(path or "teacher"), args.scenario,
                                     args.seed, args.duration))
+    scenario.wipe.return_stroke_offset = args.return_offset
+    scenario.validate()
     with tempfile.TemporaryDirectory() as workdir:
         builder = DiagramBuilder()
         episode = build_wipe_episode(builder, scenario, Path(workdir), policy=policy)

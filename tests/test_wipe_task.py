@@ -153,11 +153,13 @@ def test_tool_never_points_up_more_than_the_wrist_clearance_allows():
     np.testing.assert_allclose(flush[:, 2], -normal / np.linalg.norm(normal))
 
 
-def _plan(shape: VaseShape, grid, first_stroke_reach: float = 1.0) -> WipePlan:
+def _plan(shape: VaseShape, grid, first_stroke_reach: float = 1.0,
+          return_offset: float = 0.0) -> WipePlan:
     """A wiping plan for a vase at the origin with the arm's home towards -y."""
     return WipePlan(VaseSurface(shape, 0), grid, force=5.0, speed=0.04, max_strokes=5,
                     start_time=0.0, on_force=0.8, off_force=0.3,
-                    home=np.array([0.0, -0.3, 0.1]), first_stroke_reach=first_stroke_reach)
+                    home=np.array([0.0, -0.3, 0.1]), first_stroke_reach=first_stroke_reach,
+                    return_offset=return_offset)
 
 
 def test_next_stroke_covers_a_rim_the_last_one_left():
@@ -195,6 +197,48 @@ def test_a_short_first_stroke_leaves_the_far_part_of_the_mark_for_the_next():
     obs.task_info = grid.dirty.ravel().astype(float)
     assert short._plan_stroke(s_short, obs)
     assert s_short[3] > dirty_hi > grid.theta0 + grid.shape[1] // 2 * grid.dtheta > s_short[4]
+
+
+def test_back_and_forth_wipes_below_then_above_the_mark_without_lifting():
+    shape = VaseShape(height=0.22, radii=(0.07, 0.07, 0.07))
+    grid = make_grid(shape, (-math.pi / 2 - 0.6, -math.pi / 2 + 0.6), (0.06, 0.14))
+    grid.dirty[8:12, 8:-8] = True  # a 1.6 cm band
+    obs = SimpleNamespace(task_info=grid.dirty.ravel().astype(float),
+                          body_poses=[RigidTransform()], time=0.0,
+                          contact_force_W=np.array([0.0, 0.0, 5.0]))
+    one_way, both = _plan(shape, grid), _plan(shape, grid, return_offset=0.03)
+    s_one, state = one_way.initial_state(), both.initial_state()
+    assert one_way._plan_stroke(s_one, obs) and both._plan_stroke(state, obs)
+    assert math.isnan(s_one[7])
+    assert state[5] == pytest.approx(s_one[5] - 0.015)  # out below the mark's height
+    assert state[7] == pytest.approx(s_one[5] + 0.015)  # back above it
+    start, end = state[3], state[4]
+
+    def at(theta: float, z: float):  # the tool's pose on the surface there
+        p, _, _ = VaseSurface(shape, 0).frame(obs.body_poses, theta, z)
+        return RigidTransform(p)
+
+    state[0] = WipePlan.STROKE
+    obs.X_WT = at(end + 0.01, state[5])  # past the stroke's end: it turns, pressing on
+    state, target = both.step(state, obs)
+    assert state[0] == WipePlan.RETURN and (state[3], state[4]) == (pytest.approx(end + 0.01),
+                                                                    start)
+    assert target.normal_force == 5.0
+    obs.X_WT = at(0.5 * (start + end), state[5])  # half-way back: at the return's height
+    state, target = both.step(state, obs)
+    assert state[0] == WipePlan.RETURN
+    assert target.position[2] == pytest.approx(state[7], abs=2e-3)
+    assert state[6] < 0.5 * (start + end)  # the hand leads the sponge back towards the start
+    obs.X_WT = at(start - 0.01, state[7])  # back where it began: now it lifts off
+    z_return = state[7]
+    state, _ = both.step(state, obs)
+    assert state[0] == WipePlan.LIFT and state[5] == z_return and math.isnan(state[7])
+    # The next stroke starts on the same side as the first, not where a one-way one would.
+    state[1] = 1
+    assert both._plan_stroke(state, obs) and state[3] < state[4]
+    with pytest.raises(UserError, match="return_stroke_offset must be in"):
+        load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml",
+                      scenario_text="{wipe: {return_stroke_offset: 0.05}}")
 
 
 def test_a_short_first_stroke_is_drawn_only_for_its_share_and_leaves_other_draws_alone():

@@ -209,6 +209,7 @@ def _add_teacher(builder, scene: WipeScene, station: Station, surface: VaseSurfa
                      foot_radius(scene.shape)), speed=scene.stroke_speed,
                  max_strokes=cfg.max_strokes, start_time=cfg.wiper_start_time,
                  first_stroke_reach=scene.first_stroke_reach,
+                 return_offset=cfg.return_stroke_offset,
                  on_force=cfg.contact_on_force,
                  off_force=cfg.contact_off_force,
                  home=station.arms[WIPER].X_WT0.translation()),

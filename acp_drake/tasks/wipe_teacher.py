@@ -211,26 +211,33 @@ class WipePlan:
     `force` along the normal, then lift off. Strokes are planned from the remaining mark's cells
     (privileged knowledge), alternating direction, at most `max_strokes`. A `first_stroke_reach`
     below 1 stops the first stroke part-way: its sponge covers that share of the dirty cells'
-    arc, and the next stroke comes back for the rest (a recovery demonstration).
+    arc, and the next stroke comes back for the rest (a recovery demonstration). A
+    `return_offset` above 0 wipes back and forth: each stroke runs `return_offset` / 2 below
+    the planned height and, without lifting, comes back as far above it (one wipe, a band
+    `return_offset` taller).
     """
 
-    # state: phase, stroke count, phase start time, stroke theta from, to, z, current theta
-    state_size = 7
-    WAIT, APPROACH, TOUCH, STROKE, LIFT, DONE = range(6)
+    # state: phase, stroke count, phase start time, stroke theta from, to, z, current theta,
+    # the return stroke's height (NaN: none)
+    state_size = 8
+    WAIT, APPROACH, TOUCH, STROKE, LIFT, DONE, RETURN = range(7)
     LIFT_TIME = 1.5  # [s]
+    RETURN_TURN_SHARE = 0.3  # the return stroke reaches its height this share of the way back
 
     def __init__(self, surface: VaseSurface, mark: MarkGrid, *, force: float, speed: float,
                  max_strokes: int, start_time: float, on_force: float, off_force: float,
-                 home: np.ndarray, first_stroke_reach: float = 1.0) -> None:
+                 home: np.ndarray, first_stroke_reach: float = 1.0,
+                 return_offset: float = 0.0) -> None:
         self._surface, self._mark = surface, mark
         self._force, self._speed = force, speed
         self._max_strokes, self._start = max_strokes, start_time
         self._on, self._off = on_force, off_force
         self._home = np.asarray(home, dtype=float)
         self._first_reach = float(first_stroke_reach)
+        self._return_offset = float(return_offset)
 
     def initial_state(self) -> np.ndarray:
-        return np.array([self.WAIT, 0, 0, 0, 0, 0, 0], dtype=float)
+        return np.array([self.WAIT, 0, 0, 0, 0, 0, 0, np.nan], dtype=float)
 
     def _facing_theta(self, body_poses, near: float) -> float:
         """The vase angle whose surface faces the wiping arm (towards its home pose)."""
@@ -268,8 +275,15 @@ class WipePlan:
             return False
         if state[1] == 0 and self._first_reach < 1.0:
             hi = min(hi, short_stroke_end(lo, *dirty_arc, self._first_reach, r))
-        span = (hi, lo) if state[1] % 2 == 1 else (lo, hi)
-        state[3], state[4], state[5], state[6] = span[0], span[1], z, span[0]
+        # Back and forth ends where it began: every stroke then starts on the same side.
+        reverse = state[1] % 2 == 1 and self._return_offset == 0.0
+        span = (hi, lo) if reverse else (lo, hi)
+        z_return = np.nan
+        if self._return_offset > 0.0:
+            z_lo, z_hi = float(grid.z.min()), float(grid.z.max())
+            z, z_return = (float(np.clip(z - 0.5 * self._return_offset, z_lo, z_hi)),
+                           float(np.clip(z + 0.5 * self._return_offset, z_lo, z_hi)))
+        state[3], state[4], state[5], state[6], state[7] = span[0], span[1], z, span[0], z_return
         return True
 
     def step(self, state: np.ndarray, obs) -> tuple[np.ndarray, HandTarget]:
@@ -318,7 +332,7 @@ class WipePlan:
                                      rotation=R,
                                      normal=-n, normal_force=1.0, stiffness=FREE_STIFFNESS,
                                      stiffness_normal=NORMAL_STIFFNESS * 4, damping=FREE_DAMPING)
-        if phase == self.STROKE:
+        if phase in (self.STROKE, self.RETURN):
             # The hand leads the sponge by a little along the stroke (a person drags the tool;
             # a target running ahead on a clock would wind up the hand's spring when the
             # sponge sticks).
@@ -326,10 +340,24 @@ class WipePlan:
             direction = math.copysign(1.0, state[4] - state[3])
             theta_tool = self._surface.theta_of(obs.body_poses, p_tool, near=theta)
             state[6] = theta_tool + direction * STROKE_LEAD / r
-            facing = self._facing_theta(obs.body_poses, theta_tool)
-            if (direction * (theta_tool - state[4]) >= 0.0
-                    or abs(theta_tool - facing) > MAX_FACING_ANGLE):
-                state[0], state[2] = self.LIFT, t
+            if phase == self.RETURN:  # up (or down) to the return's height early in the way back
+                arc = state[4] - state[3]
+                done = (theta_tool - state[3]) / arc if abs(arc) > 1e-9 else 1.0
+                z = state[5] + (state[7] - state[5]) * float(
+                    np.clip(done / self.RETURN_TURN_SHARE, 0.0, 1.0))
+            beyond = direction * (theta_tool - state[4]) >= 0.0
+            if phase == self.STROKE:  # a return runs back towards the arm: within reach
+                facing = self._facing_theta(obs.body_poses, theta_tool)
+                beyond = beyond or abs(theta_tool - facing) > MAX_FACING_ANGLE
+            if beyond:
+                if phase == self.STROKE and not math.isnan(state[7]):
+                    # Turn without lifting: back to where the stroke began.
+                    state[0], state[2] = self.RETURN, t
+                    state[3], state[4] = theta_tool, state[3]
+                else:
+                    state[0], state[2] = self.LIFT, t
+                    if phase == self.RETURN:
+                        state[5], state[7] = state[7], np.nan
             p, n, up = self._surface.frame(obs.body_poses, state[6], z)
             R = tool_rotation_facing(n, up, max_up_tilt(p[2]))
             tangent = np.cross(up, n) * direction
