@@ -217,10 +217,11 @@ class WipeTaskConfig:
     # seed (not the perturbation scenarios' push, drawn after it).
     short_first_stroke_share: float = 0.0
     short_first_stroke_reach: list[float] = dc.field(default_factory=lambda: [0.0, 0.4])
-    # Back and forth: above 0, every teacher stroke runs this much [m] below the height the
-    # mark asks for, half of it, and comes back without lifting as far above it, so that one
-    # wipe cleans a band this much taller (the stroke's own about 4.4 cm) and a policy whose
-    # height is off by up to half of it still covers the mark. 0: one way, then lift.
+    # Back and forth: above 0, every teacher stroke runs half this much [m] below the height
+    # the mark asks for and comes back without lifting as far above it, so that one wipe
+    # cleans a band this much taller than a stroke's 4.4 cm (meant to forgive a policy's
+    # error in height; an ACP trained on 0.03 did far worse, README "Vase wiping"). 0: one
+    # way, then lift.
     return_stroke_offset: float = 0.0
     # Your own vase: a surface of revolution of this height [m] through these radii [m] at
     # evenly spaced heights, bottom to top (at least 3), instead of a random one. Empty: random.
