@@ -1,14 +1,16 @@
 """Where the wiping sponge touched the vase, against where the mark is, in one episode.
 
     python bench/wipe_strokes.py [--policy teacher|acp|PATH] [--scenario small_mark]
-        [--seed 1000000] [--duration 14] [--every S]
+        [--seed 1000000] [--duration 14] [--every S] [--return-offset D]
 
 Runs one wiping episode (cameras on for a policy, as in an evaluation) and prints the mark's
 cells (height up the vase and angle about its axis, vase frame at the start), then each stretch
 of at least 0.1 s in which the wiping arm's sensor reads above 0.8 N (a contact, or early on
 the hand's own acceleration): when, the tool centre's height and angle range, and the force.
 With `--every S`, also where the tool centre was every S seconds: its height and angle and its
-distance outside the vase's surface (a sponge that never touches: how far off it stayed).
+distance outside the vase's surface as the vase stood at the start (a sponge that never
+touches: how far off it stayed; a vase pushed or dragged away reads as a larger distance).
+`--return-offset D` runs the teacher back and forth (`wipe.return_stroke_offset`).
 Last, the episode's success, failure and wipes.
 """
 
