@@ -229,6 +229,17 @@ def test_back_and_forth_wipes_below_then_above_the_mark_without_lifting():
     assert state[0] == WipePlan.RETURN
     assert target.position[2] == pytest.approx(state[7], abs=2e-3)
     assert state[6] < 0.5 * (start + end)  # the hand leads the sponge back towards the start
+    # A sponge stuck half-way back presses on until the return's time limit, then lifts off.
+    limit = both.return_time_limit(abs(end + 0.01 - start) * 0.07)
+    assert limit == pytest.approx(2.0 * abs(end + 0.01 - start) * 0.07 / 0.04 + 1.0)
+    stuck = state.copy()
+    obs.time = stuck[2] + limit - 0.05
+    stuck, _ = both.step(stuck, obs)
+    assert stuck[0] == WipePlan.RETURN
+    obs.time = stuck[2] + limit + 0.05
+    stuck, _ = both.step(stuck, obs)
+    assert stuck[0] == WipePlan.LIFT and math.isnan(stuck[7])
+    obs.time = 0.0
     obs.X_WT = at(start - 0.01, state[7])  # back where it began: now it lifts off
     z_return = state[7]
     state, _ = both.step(state, obs)

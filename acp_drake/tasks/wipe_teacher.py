@@ -223,6 +223,7 @@ class WipePlan:
     WAIT, APPROACH, TOUCH, STROKE, LIFT, DONE, RETURN = range(7)
     LIFT_TIME = 1.5  # [s]
     RETURN_TURN_SHARE = 0.3  # the return stroke reaches its height this share of the way back
+    RETURN_SLACK = 1.0  # [s] added to twice a return's time at the stroke speed: its time limit
 
     def __init__(self, surface: VaseSurface, mark: MarkGrid, *, force: float, speed: float,
                  max_strokes: int, start_time: float, on_force: float, off_force: float,
@@ -235,6 +236,11 @@ class WipePlan:
         self._home = np.asarray(home, dtype=float)
         self._first_reach = float(first_stroke_reach)
         self._return_offset = float(return_offset)
+
+    def return_time_limit(self, length: float) -> float:
+        """How long [s] a return stroke `length` [m] long may take before it lifts off: without a
+        limit, a sponge that sticks on the way back would press there until the episode ends."""
+        return 2.0 * length / self._speed + self.RETURN_SLACK
 
     def initial_state(self) -> np.ndarray:
         return np.array([self.WAIT, 0, 0, 0, 0, 0, 0, np.nan], dtype=float)
@@ -349,6 +355,8 @@ class WipePlan:
             if phase == self.STROKE:  # a return runs back towards the arm: within reach
                 facing = self._facing_theta(obs.body_poses, theta_tool)
                 beyond = beyond or abs(theta_tool - facing) > MAX_FACING_ANGLE
+            else:  # a sponge stuck on the way back (an arm stretched far round) gives up
+                beyond = beyond or t - state[2] > self.return_time_limit(abs(arc) * r)
             if beyond:
                 if phase == self.STROKE and not math.isnan(state[7]):
                     # Turn without lifting: back to where the stroke began.
