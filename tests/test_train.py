@@ -151,6 +151,8 @@ def test_dataset_samples_line_up_in_time(tmp_path, encoding):
     assert len(info["train_episodes"]) == 1 and len(info["val_episodes"]) == 1
     assert len(train) == 20  # 0.0, 0.1, ..., 1.9 s
     item = train[7]  # t = 0.7 s
+    assert train.sample_origin(7)[0] == 0
+    assert np.isclose(train.sample_origin(7)[1], train.episodes[0].arms[0].time[0] + 0.7)
     assert item["image"].shape == (2, 2, 3, 32, 32) and item["image"].dtype == np.uint8
     assert item["force"].shape == (2, 6, 30, 17)
     assert item["action"].shape == (16, 38)

@@ -212,6 +212,11 @@ class ACPDataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self._index)
 
+    def sample_origin(self, i: int) -> tuple[int, float]:
+        """(episode index, time [s]) of sample i: the observation its actions are planned from."""
+        e, tick = self._index[i]
+        return int(e), float(self.episodes[e].arms[0].time[0] + self.config.obs_dt * tick)
+
     def raw_force(self, i: int) -> NDArray[np.float32]:
         """Sample i's wrench windows (arms, window, 6), oldest first."""
         episode = self.episodes[self._index[i, 0]]
