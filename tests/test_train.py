@@ -189,6 +189,29 @@ def test_a_strided_image_history_reaches_back_to_the_first_frame(tmp_path):
         assert np.array_equal(got, rgb[want]), i
 
 
+def test_the_fingerprint_follows_the_data_not_how_they_were_made(tmp_path):
+    store = make_store(tmp_path / "demos.zarr", task="flip", episodes=2)
+    names = ["episode_0000", "episode_0001"]
+
+    def after(update: dict, episode: str | None = "episode_0000") -> str:
+        root = zarr.open(store, mode="r+")
+        (root[episode] if episode else root).attrs.update(update)
+        return fingerprint(open_store(store), names)
+
+    base = after({"summary": {"wall_time_s": 9.0, "peak_force_N": 5.0}})
+    # the same data recollected by other code, at another speed, in another run or folder
+    assert after({"code_version": "0.2.0+src.0", "collect": {"run": "x", "attempt": 3}}) == base
+    assert after({"summary": {"wall_time_s": 1.0, "real_time_factor": 3.0,
+                              "peak_force_N": 5.0}}) == base
+    assert after({"labels": {"window_s": 1.0, "code_version": "other"}}) == base
+    assert after({"collection": {"runs": {"y": {"scenario_file": "/a/b.yaml"}}}}, None) == base
+    # another outcome, other labels, another seed: other data
+    assert after({"summary": {"wall_time_s": 1.0, "peak_force_N": 5.5}}) != base
+    assert after({"summary": {"wall_time_s": 1.0, "peak_force_N": 5.0}}) == base
+    assert after({"labels": {"window_s": 0.5, "code_version": "other"}}) != base
+    assert after({"labels": {"window_s": 1.0}, "seed": 7}, "episode_0001") != base
+
+
 def run_train(capsys, *args) -> tuple[int, str]:
     """main(args) in-process: (exit status, stderr)."""
     try:

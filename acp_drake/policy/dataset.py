@@ -85,15 +85,33 @@ def episode_names(root) -> list[str]:
     return [n for n in names if root[n].attrs.get("success", True) is not False]
 
 
+# Attributes that say how or when a store was made, not what it holds: the same collection
+# command rerun, by another commit or in another folder, gives the same fingerprint.
+PROVENANCE_KEYS = frozenset({"code_version", "wall_time_s", "real_time_factor", "collect",
+                             "collection"})
+
+
+def _without_provenance(value):
+    """`value` with PROVENANCE_KEYS dropped from its mappings, at any depth."""
+    if isinstance(value, dict):
+        return {k: _without_provenance(v) for k, v in value.items() if k not in PROVENANCE_KEYS}
+    if isinstance(value, list | tuple):
+        return [_without_provenance(v) for v in value]
+    return value
+
+
 def fingerprint(root, names: list[str]) -> str:
-    """SHA-256 of the root attributes and, per episode, its name, attributes and array shapes:
-    it changes whenever the data a training run saw changes."""
-    digest = hashlib.sha256(json.dumps(dict(root.attrs), sort_keys=True, default=str).encode())
+    """SHA-256 of the root attributes and, per episode, its name, attributes and array shapes,
+    less PROVENANCE_KEYS: it changes whenever the data a training run saw changes (seeds,
+    scenes, the teacher's measured outcome to the last bit, labels' parameters), not when the
+    same data are recollected by other code or at another speed."""
+    root_attrs = _without_provenance(dict(root.attrs))
+    digest = hashlib.sha256(json.dumps(root_attrs, sort_keys=True, default=str).encode())
     for name in names:
         group = root[name]
         shapes = {p: list(a.shape) for p, a in group.members(max_depth=None)
                   if hasattr(a, "shape")}
-        record = [name, dict(group.attrs), sorted(shapes.items())]
+        record = [name, _without_provenance(dict(group.attrs)), sorted(shapes.items())]
         digest.update(json.dumps(record, sort_keys=True, default=str).encode())
     return digest.hexdigest()
 
