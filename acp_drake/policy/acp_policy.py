@@ -21,6 +21,7 @@ from torch.nn import functional
 
 from acp_drake.policy.actions import decode_actions
 from acp_drake.policy.config import PolicyConfig
+from acp_drake.policy.contact_height import HEIGHT_SCALE
 from acp_drake.policy.features import model_inputs
 from acp_drake.policy.model.conditional_unet1d import ConditionalUnet1D
 from acp_drake.policy.model.obs_encoder import ObservationEncoder
@@ -42,6 +43,12 @@ class ACPPolicy(nn.Module):
         common = {"num_train_timesteps": config.num_train_timesteps,
                   "beta_schedule": config.beta_schedule, "clip_sample": True,
                   "prediction_type": config.prediction_type}
+        # Training only: the auxiliary contact-height regression (acp_drake.policy.
+        # contact_height), absent unless its weight is positive.
+        self.contact_height_head = (
+            nn.Sequential(nn.Linear(config.d_model, config.d_model), nn.Mish(),
+                          nn.Linear(config.d_model, 1))
+            if config.contact_height_weight > 0.0 else None)
         self.train_scheduler = DDPMScheduler(**common)
         self.sample_scheduler = DDIMScheduler(**common, set_alpha_to_one=True, steps_offset=0)
         # Deployment only: image tokens of recent frames, keyed by (camera, frame digest), so a
@@ -111,15 +118,32 @@ class ACPPolicy(nn.Module):
     def compute_loss(self, batch: dict[str, torch.Tensor],
                      generator: torch.Generator | None = None) -> torch.Tensor:
         """Mean squared error of the prediction (the noise, or the clean actions for
-        prediction_type "sample") on noised, normalised actions."""
+        prediction_type "sample") on noised, normalised actions; in training mode plus the
+        weighted contact-height loss where the config asks for it (so a validation loss in
+        evaluation mode is the diffusion loss alone)."""
         action = self.normalizer.normalize("action", batch["action"])
-        cond = self._condition(batch)
+        tokens = self.obs_encoder.encode_images(batch["image"]) if self.obs_encoder.images \
+            else None
+        cond = self._condition(batch, tokens)
         noise = torch.randn(action.shape, generator=generator, device=action.device)
         steps = torch.randint(0, self.config.num_train_timesteps, (action.shape[0],),
                               generator=generator, device=action.device)
         noisy = self.train_scheduler.add_noise(action, noise, steps)
         target = noise if self.config.prediction_type == "epsilon" else action
-        return functional.mse_loss(self.unet(noisy, steps, cond), target)
+        loss = functional.mse_loss(self.unet(noisy, steps, cond), target)
+        if self.training and self.contact_height_head is not None:
+            loss = loss + self.config.contact_height_weight * self._contact_height_loss(
+                tokens[0][:, -1], batch["contact_height"])
+        return loss
+
+    def _contact_height_loss(self, token: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """Mean squared error, in units of HEIGHT_SCALE, of the contact height predicted from
+        camera 0's newest frame tokens (B, d) over the samples whose target applies
+        (target (B, 2): height [m], mask)."""
+        predicted = self.contact_height_head(token)[:, 0]
+        mask = target[:, 1]
+        error = (predicted - target[:, 0] / HEIGHT_SCALE) ** 2
+        return (error * mask).sum() / mask.sum().clamp(min=1.0)
 
     def forward(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """compute_loss(batch)."""

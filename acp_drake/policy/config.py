@@ -142,6 +142,11 @@ class PolicyConfig:
     # waypoint's reference pose) or "force" (the spring force k (vt - ref) in the reference
     # frame). Checkpoints saved before this field existed are "observed".
     virtual_target_encoding: str = "observed"
+    # Weight of an auxiliary loss, in training only, that regresses from camera 0's newest
+    # frame token how far the first arm's first contact lies above it (acp_drake.policy.
+    # contact_height; an experiment, README "Vase wiping"). 0, the paper's and the default,
+    # leaves it out. Checkpoints saved before this field existed are 0.
+    contact_height_weight: float = 0.0
     train: TrainConfig = dc.field(default_factory=TrainConfig)
 
     @property
@@ -237,6 +242,9 @@ class PolicyConfig:
                                                            "or sample"),
             (0 < self.num_inference_steps <= self.num_train_timesteps,
              "num_inference_steps must be in [1, num_train_timesteps]"),
+            (self.contact_height_weight >= 0.0, "contact_height_weight must be >= 0"),
+            (self.contact_height_weight == 0.0 or self.n_cameras > 0,
+             "contact_height_weight needs a camera"),
             (0.0 <= self.train.val_fraction < 1.0, "train.val_fraction must be in [0, 1)"),
             (self.train.epochs >= 0 and self.train.batch_size > 0, "train.epochs >= 0 and "
                                                                    "train.batch_size > 0"),

@@ -10,7 +10,9 @@ Samples lie on the policy's 10 Hz grid of each episode, t = t0 + k obs_dt. One s
     as in the simulated sensor's buffer;
   action: `horizon` waypoints at t + j obs_dt (j = 1..horizon; past the end: the last label)
     from the reference pose (= measured pose), virtual-target and stiffness labels, relative to
-    the pose at t.
+    the pose at t;
+  contact_height (only with `contact_height_weight` > 0): the first arm's first-contact
+    height above its height at t [m], and 1 if t comes before that contact, else 0.
 Train and validation samples come from disjoint episodes (`split_episodes`).
 """
 
@@ -30,6 +32,7 @@ from acp_drake.dataset.layout import recorded_camera
 from acp_drake.errors import UserError
 from acp_drake.policy.actions import encode_actions, pose_features
 from acp_drake.policy.config import PolicyConfig
+from acp_drake.policy.contact_height import contact_height_targets
 from acp_drake.policy.features import force_input
 
 FORMAT = "acp_drake.dataset"
@@ -194,7 +197,7 @@ class ACPDataset(torch.utils.data.Dataset):
         self.config = config
         self.episodes = episodes
         dt, cfg = config.obs_dt, config
-        index, actions, poses, frames, wrench_end = [], [], [], [], []
+        index, actions, poses, frames, wrench_end, heights = [], [], [], [], [], []
         for e, episode in enumerate(episodes):
             lead = episode.arms[0].time
             t = lead[0] + dt * np.arange(int(np.floor((lead[-1] - lead[0]) / dt + TIME_TOL)) + 1)
@@ -212,6 +215,11 @@ class ACPDataset(torch.utils.data.Dataset):
                 arm_actions.append(encode_actions(arm.pose[i_future], observed, **labels))
                 arm_poses.append(pose_features(arm.pose[i_past], cfg.absolute_pose_obs))
                 arm_end.append(np.rint((t - arm.wrench_origin) * cfg.spectrogram.sample_rate))
+            if cfg.contact_height_weight > 0.0:
+                arm = episode.arms[0]
+                heights.append(np.stack(contact_height_targets(
+                    arm.time, arm.pose, arm.wrench, arm.wrench_origin,
+                    cfg.spectrogram.sample_rate, t), axis=-1))
             actions.append(np.concatenate(arm_actions, axis=-1))
             poses.append(np.concatenate(arm_poses, axis=-1))
             wrench_end.append(np.stack(arm_end, axis=-1).astype(np.int64))
@@ -224,6 +232,9 @@ class ACPDataset(torch.utils.data.Dataset):
         self.pose_features = np.concatenate(poses).astype(np.float32)  # (n, P)
         self._frames = np.concatenate(frames)  # (n, cams, T_img)
         self._wrench_end = np.concatenate(wrench_end)  # (n, arms)
+        # (n, 2): the auxiliary contact-height target [m] and whether it applies
+        self.contact_height = (np.concatenate(heights).astype(np.float32) if heights
+                               else None)
         self._window = (cfg.spectrogram.n_samples if cfg.force_encoder == "fft"
                         else cfg.conv_samples)
 
@@ -251,6 +262,8 @@ class ACPDataset(torch.utils.data.Dataset):
                 "pose": self.pose_features[i], "action": self.actions[i]}
         if self.config.force_encoder != "none":
             item["force"] = force_input(self.raw_force(i), self.config)
+        if self.contact_height is not None:
+            item["contact_height"] = self.contact_height[i]
         return item
 
     def force_samples(self, max_samples: int, seed: int) -> NDArray[np.float32] | None:
