@@ -11,7 +11,11 @@ import torch
 
 from acp_drake.errors import UserError
 from acp_drake.policy.acp_policy import ACPPolicy
-from acp_drake.policy.contact_height import contact_height_targets, first_contact
+from acp_drake.policy.contact_height import (
+    contact_height_targets,
+    first_contact,
+    first_contact_height,
+)
 from acp_drake.policy.dataset import load_dataset
 from tests.policy_data import make_store, tiny_config
 from tests.test_train import make_batch
@@ -37,17 +41,22 @@ def descending_arm(press_from: float | None, spike_at: float = 0.3):
 def test_the_target_is_the_first_contact_s_height_above_the_hand_until_then():
     time, pose, wrench, origin = descending_arm(press_from=0.8)
     assert first_contact(wrench, 1000.0) == 1800  # 0.8 s after the grid's start at -1 s
-    t = np.array([0.0, 0.4, 0.7, 0.8, 1.5])
-    target, mask = contact_height_targets(time, pose, wrench, origin, 1000.0, t)
+    contact = first_contact_height(time, pose, wrench, origin, 1000.0)
     height = 0.2 - 0.1 * 0.8
-    assert np.allclose(target, height - np.interp(t, [0.0, 1.0], [0.2, 0.1]), atol=1e-3)
+    assert np.isclose(contact[0], 0.8) and np.isclose(contact[1], height, atol=1e-4)
+    t = np.array([0.0, 0.4, 0.7, 0.8, 1.5])
+    now = np.interp(t, [0.0, 1.0], [0.2, 0.1])
+    target, mask = contact_height_targets(contact, t, now)
+    assert np.allclose(target, height - now, atol=1e-4)
     assert mask.tolist() == [True, True, True, False, False]
 
 
 def test_an_episode_without_contact_has_no_target():
     time, pose, wrench, origin = descending_arm(press_from=None)
     assert first_contact(wrench, 1000.0) is None
-    _, mask = contact_height_targets(time, pose, wrench, origin, 1000.0, np.arange(0, 2, 0.1))
+    assert first_contact_height(time, pose, wrench, origin, 1000.0) is None
+    t = np.arange(0, 2, 0.1)
+    _, mask = contact_height_targets(None, t, np.interp(t, [0.0, 1.0], [0.2, 0.1]))
     assert not mask.any()
 
 

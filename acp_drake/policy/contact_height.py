@@ -28,16 +28,24 @@ def first_contact(wrench: NDArray, rate: float) -> int | None:
     return int(np.argmax(held)) if held.any() else None
 
 
-def contact_height_targets(time: NDArray, pose: NDArray, wrench: NDArray, wrench_origin: float,
-                           rate: float, t: NDArray) -> tuple[NDArray, NDArray]:
-    """(target [m], mask) at the sample times `t`: the arm's height (pose z) at its first
-    contact minus its height at t, and whether t comes before that contact (only those
-    samples are trained on; an episode without contact has none)."""
-    t = np.asarray(t, dtype=float)
+def first_contact_height(time: NDArray, pose: NDArray, wrench: NDArray, wrench_origin: float,
+                         rate: float) -> tuple[float, float] | None:
+    """(time [s], height (pose z) [m]) of an arm's first contact, from its poses (N, 7) at
+    `time` and its wrench grid at `rate` Hz from `wrench_origin`; None if it never touches."""
     index = first_contact(wrench, rate)
     if index is None:
-        return np.zeros(len(t)), np.zeros(len(t), dtype=bool)
+        return None
     t_contact = wrench_origin + index / rate
-    height = pose[min(int(np.searchsorted(time, t_contact)), len(time) - 1), 2]
-    now = np.clip(np.searchsorted(time, t + 1e-6, side="right") - 1, 0, len(time) - 1)
-    return height - pose[now, 2], t < t_contact
+    return t_contact, float(pose[min(int(np.searchsorted(time, t_contact)), len(time) - 1), 2])
+
+
+def contact_height_targets(contact: tuple[float, float] | None, t: NDArray,
+                           height_now: NDArray) -> tuple[NDArray, NDArray]:
+    """(target [m], mask) at the sample times `t`, where the arm is at `height_now`: the first
+    contact's height (`first_contact_height`) minus the height now, and whether t comes before
+    that contact (only those samples are trained on; an episode without contact has none)."""
+    t = np.asarray(t, dtype=float)
+    if contact is None:
+        return np.zeros(len(t)), np.zeros(len(t), dtype=bool)
+    t_contact, height = contact
+    return height - np.asarray(height_now, dtype=float), t < t_contact

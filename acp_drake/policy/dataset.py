@@ -32,7 +32,7 @@ from acp_drake.dataset.layout import recorded_camera
 from acp_drake.errors import UserError
 from acp_drake.policy.actions import encode_actions, pose_features
 from acp_drake.policy.config import PolicyConfig
-from acp_drake.policy.contact_height import contact_height_targets
+from acp_drake.policy.contact_height import contact_height_targets, first_contact_height
 from acp_drake.policy.features import force_input
 
 FORMAT = "acp_drake.dataset"
@@ -217,9 +217,10 @@ class ACPDataset(torch.utils.data.Dataset):
                 arm_end.append(np.rint((t - arm.wrench_origin) * cfg.spectrogram.sample_rate))
             if cfg.contact_height_weight > 0.0:
                 arm = episode.arms[0]
-                heights.append(np.stack(contact_height_targets(
-                    arm.time, arm.pose, arm.wrench, arm.wrench_origin,
-                    cfg.spectrogram.sample_rate, t), axis=-1))
+                contact = first_contact_height(arm.time, arm.pose, arm.wrench,
+                                               arm.wrench_origin, cfg.spectrogram.sample_rate)
+                now = arm.pose[at_or_before(arm.time, t), 2]
+                heights.append(np.stack(contact_height_targets(contact, t, now), axis=-1))
             actions.append(np.concatenate(arm_actions, axis=-1))
             poses.append(np.concatenate(arm_poses, axis=-1))
             wrench_end.append(np.stack(arm_end, axis=-1).astype(np.int64))
