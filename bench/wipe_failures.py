@@ -6,7 +6,8 @@ Per variant: the force-limit trips by arm (the one with the higher peak force) a
 came in the first `--early` seconds (both sponges' first contact), the trials with mark left,
 those in which not one mark cell was wiped (the remaining area is the drawn one) and the
 trial time (the trials' wall time summed, over all workers) [s]; then
-the mark-left trials by their number of wipes (one stroke and a stop, or several). With
+the mark-left trials by their number of wipes (one stroke and a stop, or several), and each
+arm's peak force over the trials (median and quartiles). With
 `--same-as`, how many of the trials both files ran (same variant, scenario and seed) ended
 alike: the same outcome, remaining mark and peak force.
 """
@@ -16,6 +17,8 @@ from __future__ import annotations
 import argparse
 from collections import Counter
 from pathlib import Path
+
+import numpy as np
 
 from acp_drake.cli import exit_on_user_error
 from acp_drake.evaluation.results_file import read_results
@@ -63,6 +66,12 @@ def main() -> None:
         wipes = Counter(min(t["wipes"], 3) for t in trials
                         if t["policy_name"] == name and t["failure"] == "mark_left")
         print(f"{name:10s} " + " / ".join(str(wipes[k]) for k in range(4)))
+    print(f"\n{'variant':10s} peak force [N], median (quartiles): wiping arm, holding arm")
+    for name in dict.fromkeys(t["policy_name"] for t in trials):
+        peaks = np.array([t["peak_force_per_arm_N"] for t in trials if t["policy_name"] == name])
+        print(f"{name:10s} " + ", ".join(
+            "{1:.1f} ({0:.1f}-{2:.1f})".format(*np.percentile(peaks[:, arm], [25, 50, 75]))
+            for arm in range(peaks.shape[1])))
     if args.same_as:
         old = {key(t): outcome(t) for t in read_trials(args.same_as)}
         shared = [t for t in trials if key(t) in old]
