@@ -5,7 +5,8 @@
 Reads the `trials` of one or more `evaluate` results files of one task and pairs every policy
 with the reference (the first one, or --reference) on the (scenario, seed) trials both ran:
 for each, the trials only one of them won and the two-sided exact sign test on those. A policy
-in several files is named FILE:POLICY.
+in several files is named FILE:POLICY. Files whose `machine` records differ (or that have
+none) get a note: a trial's outcome can change with the machine that ran it.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from acp_drake.evaluation.results_file import read_results
 from acp_drake.evaluation.resume import SETUP_FIELDS  # what must match for trials to pair
 from acp_drake.evaluation.stats import sign_test
 from acp_drake.evaluation.table import format_columns
+from acp_drake.machine import same_numerics
 
 
 def make_parser() -> UserErrorParser:
@@ -53,6 +55,17 @@ def load_policies(paths: list[Path]) -> dict[str, dict]:
     return policies
 
 
+def machine_note(paths: list[Path]) -> str | None:
+    """A one-line note where the files' trials may not have run on one machine (their
+    `machine` records differ, or a file has none), else None."""
+    records = [read_results(path).get("machine") for path in paths]
+    if len(paths) < 2 or all(same_numerics(records[0], r) for r in records[1:]):
+        return None
+    return ("note: these files do not record one machine; a trial's outcome can change with "
+            "the machine as well as the policy, so pairs across machines differ more (README "
+            "\"Reproducible on one machine\")")
+
+
 def format_p(p: float) -> str:
     """A p-value to three decimals, or "<0.001"."""
     return f"{p:.3f}" if p >= 0.001 else "<0.001"
@@ -85,6 +98,9 @@ def main(argv: list[str] | None = None) -> None:
     if len(policies) < 2:
         raise UserError("only one policy in the results: nothing to compare it with")
     print(format_comparison(policies, reference))
+    note = machine_note(args.results)
+    if note:
+        print(note)
 
 
 if __name__ == "__main__":

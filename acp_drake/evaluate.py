@@ -121,6 +121,7 @@ def main(argv: list[str] | None = None) -> None:
     for trial in {(t.policy_name, t.scenario): t for t in trials}.values():
         trial_scenario(trial)  # a bad scenario is the user's error, before any trial runs
 
+    from acp_drake.machine import machine_record, same_numerics
     from acp_drake.policy.checkpoint import code_version
 
     partial = partial_path(args.out)
@@ -136,6 +137,7 @@ def main(argv: list[str] | None = None) -> None:
         # a trial ends early once its outcome is settled (a trip, or success held this long)
         "policy_settle_time_s": trial_scenario(trials[0]).policy_settle_time,
         "code_version": code_version(),
+        "machine": machine_record(),  # a trial is reproducible on the machine that ran it
     }
     earlier: list[dict] = []
     resumed_from = None
@@ -143,10 +145,13 @@ def main(argv: list[str] | None = None) -> None:
         source = partial if partial.exists() else args.out
         if not source.exists():
             raise UserError(f"--resume: neither {partial} nor {args.out} exists")
-        earlier, earlier_version = finished_trials(source, setup, trials)
-        resumed_from = {"file": str(source), "trials": len(earlier),
-                        "code_version": earlier_version}
+        earlier, provenance = finished_trials(source, setup, trials)
+        resumed_from = {"file": str(source), "trials": len(earlier), **provenance}
         print(f"resuming: {len(earlier)} of {len(trials)} trials already finished in {source}")
+        if earlier and not same_numerics(provenance["machine"], setup["machine"]):
+            print(f"note: {source} does not record this machine (CPU, vector instructions "
+                  f"and drake, torch, numpy versions); its trials may not be what this "
+                  f"machine would run on their seeds")
     elif partial.exists():
         raise UserError(f"{partial} holds the trials of an unfinished evaluation: add --resume "
                         f"to finish it, or delete it")

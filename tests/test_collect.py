@@ -23,6 +23,7 @@ from acp_drake.dataset import store
 from acp_drake.dataset.collect import CollectParams, collect
 from acp_drake.dataset.layout import DEFAULT_CAMERA_FOV_DEG, DEFAULT_CAMERA_MOUNT
 from acp_drake.errors import UserError
+from acp_drake.machine import machine_record
 
 TINY_CAMERA = {"wipe": "{wipe: {camera: {size: [32, 32]}}}",
                "flip": "{flip: {camera: {size: [32, 32]}}}"}
@@ -70,6 +71,7 @@ def test_recorded_streams(tmp_path: Path, task: str, duration: float) -> None:
     assert a["summary"]["sim_time_s"] == pytest.approx(duration)
     assert a["metrics"]["failure"] and "labels" not in a
     assert ("vase" if task == "wipe" else "item") in a["objects"]
+    assert a["machine"] == machine_record()  # where it was computed
     assert len(episode.arms) == len(episode.cameras) == n_arms
     for arm in episode.arms:
         n, m = arm.time.size, arm.wrench_time.size

@@ -9,14 +9,18 @@ import pytest
 from acp_drake.compare import main
 from acp_drake.evaluation.pairing import pair, trials_by_key
 from acp_drake.evaluation.stats import sign_test
+from acp_drake.machine import machine_record
 
 
-def results_file(path, outcomes: dict[str, list[bool]], seed_base: int = 1_000_000):
-    """A results file whose policies ran train_items seeds seed_base + k with these outcomes."""
+def results_file(path, outcomes: dict[str, list[bool]], seed_base: int = 1_000_000,
+                 machine: dict | None = None):
+    """A results file whose policies ran train_items seeds seed_base + k with these outcomes,
+    on this machine (or the one given)."""
     trials = [{"policy_name": name, "scenario": "train_items", "seed": seed_base + k,
                "success": ok} for name, oks in outcomes.items() for k, ok in enumerate(oks)]
     path.write_text(json.dumps({"task": "flip", "seed_base": seed_base, "duration_s": 10.0,
-                                "policy_settle_time_s": 2.0, "trials": trials}))
+                                "policy_settle_time_s": 2.0,
+                                "machine": machine or machine_record(), "trials": trials}))
     return path
 
 
@@ -48,6 +52,16 @@ def test_compare_prints_paired_counts_across_files(tmp_path, capsys):
     assert stiff.split() == ["stiff", "8", "0", "6", "1", "1", f"{sign_test(6, 1):.3f}"]
     assert next(line for line in out.splitlines() if line.startswith("two.json:acp")).split()[
         1:5] == ["8", "3", "3", "1"]
+    assert "note:" not in out  # one machine
+
+
+def test_compare_notes_files_from_other_machines(tmp_path, capsys):
+    one = results_file(tmp_path / "one.json", {"acp": [True, False]})
+    other = {**machine_record(), "cpu_flags": "0" * 12}
+    two = results_file(tmp_path / "two.json", {"stiff": [True, True]}, machine=other)
+    main([str(one), str(two)])
+    out = capsys.readouterr().out
+    assert "stiff" in out and "do not record one machine" in out
 
 
 @pytest.mark.parametrize("case", ["missing", "other_seed_base", "bad_reference", "one_policy"])

@@ -3,10 +3,12 @@ with a tiny untrained checkpoint, and one-line errors for bad input."""
 
 from __future__ import annotations
 
+import importlib.metadata
 import json
 
 import numpy as np
 import pytest
+import torch
 
 from acp_drake.evaluate import main
 from acp_drake.evaluation.policies import (
@@ -24,6 +26,7 @@ from acp_drake.evaluation.runner import (
 )
 from acp_drake.evaluation.stats import wilson_interval
 from acp_drake.evaluation.table import aggregate, format_table
+from acp_drake.machine import machine_record, same_numerics
 from acp_drake.policy.acp_policy import ACPPolicy
 from acp_drake.policy.checkpoint import save_checkpoint
 from tests.policy_data import make_store, tiny_config
@@ -158,6 +161,10 @@ def test_one_trial_writes_a_valid_results_file(flip_checkpoint, tmp_path, capsys
     assert results["policies"] == [str(flip_checkpoint)]
     assert results["trials_per_scenario"] == 1 and results["seed_base"] == 1_000_000
     assert set(results["code_version"]) == {"package", "git_commit"}
+    machine = results["machine"]
+    assert machine["cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert machine["torch"] == importlib.metadata.version("torch") and machine["drake"]
+    assert same_numerics(machine, machine_record())
     (trial_summary,) = results["trials"]
     for field in SUMMARY_FIELDS:
         assert field in trial_summary, field
@@ -298,7 +305,7 @@ def test_an_interrupted_evaluation_keeps_its_trials_and_resume_runs_only_the_res
 
 
 def test_resume_extends_a_finished_evaluation_and_reruns_its_crashes(
-        flip_checkpoint, tmp_path, monkeypatch):
+        flip_checkpoint, tmp_path, capsys, monkeypatch):
     out = tmp_path / "r.json"
     monkeypatch.setattr("acp_drake.evaluation.runner.run_trial",
                         FakeTrials(crash_seeds=frozenset({1_000_001})))
@@ -307,6 +314,7 @@ def test_resume_extends_a_finished_evaluation_and_reruns_its_crashes(
     monkeypatch.setattr("acp_drake.evaluation.runner.run_trial", more)
     main(evaluate_argv(flip_checkpoint, out, 3, "--resume"))
     assert sorted(more.seeds) == [1_000_001, 1_000_002, 1_010_002]
+    assert "note:" not in capsys.readouterr().out  # the same machine: no note
     results = json.loads(out.read_text())
     assert results["trials_per_scenario"] == 3 and len(results["trials"]) == 6
     (rerun,) = [t for t in results["trials"] if t["seed"] == 1_000_001]
@@ -330,3 +338,27 @@ def test_resume_refuses_another_checkpoint_or_setup(flip_checkpoint, tmp_path, c
     main(evaluate_argv(policy, out, 2))
     assert "does not plan" in error_line(capsys, evaluate_argv(policy, out, 1, "--resume"))
     assert len(json.loads(out.read_text())["trials"]) == 4  # kept
+
+
+def test_a_resume_on_another_machine_keeps_the_trials_and_says_so(flip_checkpoint, tmp_path,
+                                                                  capsys, monkeypatch):
+    out = tmp_path / "r.json"
+    monkeypatch.setattr("acp_drake.evaluation.runner.run_trial", FakeTrials())
+    main(evaluate_argv(flip_checkpoint, out, 1))
+    earlier = json.loads(out.read_text())
+    other = {**earlier["machine"], "cpu_capability": "DEFAULT", "cpu_flags": "0" * 12}
+    out.write_text(json.dumps({**earlier, "machine": other}))
+    capsys.readouterr()
+    main(evaluate_argv(flip_checkpoint, out, 2, "--resume"))
+    assert "may not be what this machine would run" in capsys.readouterr().out
+    results = json.loads(out.read_text())
+    assert results["resumed_from"]["machine"] == other
+    assert results["machine"] == earlier["machine"] and len(results["trials"]) == 4
+
+
+def test_machine_records_compare_by_cpu_and_library_builds():
+    here = machine_record()
+    assert same_numerics(here, {**here, "platform": "another kernel release"})
+    assert not same_numerics(here, {**here, "cpu_capability": "AVX2"})
+    assert not same_numerics(here, {**here, "torch": "0.0"})
+    assert not same_numerics(here, None)

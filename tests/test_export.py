@@ -18,6 +18,7 @@ def test_export_keeps_the_inference_weights_in_half_precision(tmp_path):
     main([str(source), str(exported)])
     record = load_checkpoint(exported)
     assert record["raw_model"] is None and record["epoch"] == 3
+    assert record["machine"] == load_checkpoint(source)["machine"]  # where it was trained
     assert all(v.dtype != torch.float32 for v in record["model"].values())
     assert exported.stat().st_size < source.stat().st_size
     loaded = load_policy(exported)  # strict: every tensor is there

@@ -13,6 +13,7 @@ import zarr
 
 from acp_drake.dataset.layout import DEFAULT_CAMERA_FOV_DEG, DEFAULT_CAMERA_MOUNT
 from acp_drake.errors import UserError
+from acp_drake.machine import machine_record
 from acp_drake.policy.acp_policy import ACPPolicy
 from acp_drake.policy.actions import VIRTUAL_TARGET_ENCODINGS, absolute_pose, decode_actions
 from acp_drake.policy.checkpoint import load_checkpoint, load_policy, save_checkpoint
@@ -139,6 +140,7 @@ def test_checkpoint_round_trip_gives_identical_actions(tmp_path):
     assert record["config"]["variant"] == "acp" and record["dataset"]["fingerprint"] == "abc"
     assert set(record["normalizer"]) >= {"action_scale", "pose_offset", "force_scale"}
     assert record["code_version"]["package"]
+    assert record["machine"] == machine_record()
 
 
 @pytest.mark.parametrize("encoding", VIRTUAL_TARGET_ENCODINGS)
@@ -201,6 +203,7 @@ def test_the_fingerprint_follows_the_data_not_how_they_were_made(tmp_path):
     base = after({"summary": {"wall_time_s": 9.0, "peak_force_N": 5.0}})
     # the same data recollected by other code, at another speed, in another run or folder
     assert after({"code_version": "0.2.0+src.0", "collect": {"run": "x", "attempt": 3}}) == base
+    assert after({"machine": {"cpu": "another", "cpu_capability": "AVX2"}}) == base
     assert after({"summary": {"wall_time_s": 1.0, "real_time_factor": 3.0,
                               "peak_force_N": 5.0}}) == base
     assert after({"labels": {"window_s": 1.0, "code_version": "other"}}) == base

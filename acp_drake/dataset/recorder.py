@@ -28,6 +28,7 @@ from acp_drake.dataset.metadata import describe_objects
 from acp_drake.dataset.provenance import code_version
 from acp_drake.dataset.streams import ArmStreams, CameraStreams, Episode
 from acp_drake.errors import UserError
+from acp_drake.machine import machine_record
 from acp_drake.run import summarize
 from acp_drake.tasks.flip_episode import FlipEpisode, build_flip_episode
 from acp_drake.tasks.wipe_episode import WipeEpisode, build_wipe_episode
@@ -163,6 +164,7 @@ def simulate_episode(scenario: Scenario, workdir: Path) -> Episode:
         "camera_mount": [float(v) for v in camera.mount],
         "objects": describe_objects(episode),
         "code_version": code_version(),
+        "machine": machine_record(),
         "arm_names": [arm.config.name for arm in episode.station.arms],
         "scenario_yaml": scenario_yaml,
     }

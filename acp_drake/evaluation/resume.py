@@ -37,11 +37,11 @@ def trial_key(policy_name: str, scenario: str, seed: int) -> tuple[str, str, int
 
 
 def finished_trials(source: Path, setup: dict,
-                    planned: Iterable[Trial]) -> tuple[list[dict], dict | None]:
+                    planned: Iterable[Trial]) -> tuple[list[dict], dict]:
     """The summaries in an earlier results file `source` that are trials of `planned`, with
     the same setup (SETUP_FIELDS) and checkpoint digests (`policy_sha256`; crashed trials are
-    left out: they run again), and
-    the code_version that file recorded. UserError if the file is unreadable, was made with
+    left out: they run again), and what that file recorded of where they ran: {'code_version',
+    'machine'} (None where it has no record). UserError if the file is unreadable, was made with
     another setup or checkpoint, or holds trials outside `planned` (they would be lost)."""
     try:
         earlier = read_results(source)
@@ -69,4 +69,5 @@ def finished_trials(source: Path, setup: dict,
         crashed = str(summary.get("failure") or "").startswith("crash")
         if key[0] in named and not crashed:
             kept[key] = summary
-    return list(kept.values()), earlier.get("code_version")
+    return list(kept.values()), {"code_version": earlier.get("code_version"),
+                                 "machine": earlier.get("machine")}

@@ -13,6 +13,7 @@ import torch
 from acp_drake.cli import write_atomically
 from acp_drake.config import REPO_ROOT
 from acp_drake.errors import UserError
+from acp_drake.machine import machine_record
 from acp_drake.policy.acp_policy import ACPPolicy
 from acp_drake.policy.config import BASELINE_STIFFNESS, config_from_dict
 
@@ -89,6 +90,7 @@ def save_checkpoint(path: str | Path, policy: ACPPolicy, *, ema=None, optimizer=
         "history": history or {},
         "dataset": dataset or {},
         "code_version": code_version(),
+        "machine": machine_record(),
         "rng": {"torch": torch.get_rng_state()},
     }
     buffer = io.BytesIO()
@@ -117,6 +119,7 @@ def export_for_inference(source: str | Path, destination: str | Path,
     exported = {key: record[key] for key in ("format", "version", "config", "normalizer",
                                               "epoch", "global_step", "history", "dataset",
                                               "code_version")}
+    exported["machine"] = record.get("machine")  # None in checkpoints older than the field
     trained = record["config"]["variant"]
     exported["trained_as"] = record.get("trained_as", trained)
     if as_variant is not None and as_variant != trained:

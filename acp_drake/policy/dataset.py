@@ -90,8 +90,8 @@ def episode_names(root) -> list[str]:
 
 # Attributes that say how or when a store was made, not what it holds: the same collection
 # command rerun, by another commit or in another folder, gives the same fingerprint.
-PROVENANCE_KEYS = frozenset({"code_version", "wall_time_s", "real_time_factor", "collect",
-                             "collection"})
+PROVENANCE_KEYS = frozenset({"code_version", "machine", "wall_time_s", "real_time_factor",
+                             "collect", "collection"})
 
 
 def _without_provenance(value):
