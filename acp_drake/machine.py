@@ -49,6 +49,7 @@ def library_version(name: str) -> str | None:
 
 @functools.cache
 def _machine_record() -> tuple:
+    """machine_record's items, read once (torch imported only when first asked)."""
     import torch
 
     return (("cpu", cpu_info("model name") or platform.processor() or platform.machine()),

@@ -1,6 +1,6 @@
-"""The results files behind the README's tables (results/<task>.json): made by the shipped
-checkpoints, complete, on seeds none of them trained on, and their table is what the trials
-give."""
+"""The results files behind the README's tables (results/<task>.json, and the reruns on a
+second machine): made by the shipped checkpoints, complete, on seeds none of them trained on,
+and their table is what the trials give."""
 
 from __future__ import annotations
 
@@ -15,23 +15,28 @@ from acp_drake.policy.checkpoint import load_checkpoint
 from acp_drake.policy.config import VARIANTS
 from acp_drake.policy.shipped import REPO_ROOT, shipped_policy_path
 
+# (task, file, the variants it evaluated); the reruns: README "Reproducible on one machine"
+RESULTS_FILES = [("flip", "flip.json", VARIANTS), ("wipe", "wipe.json", VARIANTS),
+                 ("flip", "flip_rerun.json", VARIANTS), ("wipe", "wipe_acp_rerun.json", ("acp",))]
 
-@pytest.fixture(params=["flip", "wipe"])
+
+@pytest.fixture(params=RESULTS_FILES, ids=[name for _, name, _ in RESULTS_FILES])
 def shipped(request):
-    task = request.param
-    return task, read_results(REPO_ROOT / "results" / f"{task}.json", task=task)
+    """(task, the file's results, the variants it should hold)."""
+    task, name, variants = request.param
+    return task, read_results(REPO_ROOT / "results" / name, task=task), variants
 
 
 def test_the_results_are_of_the_shipped_checkpoints(shipped):
-    task, results = shipped
-    assert results["policies"] == list(VARIANTS)
-    for variant in VARIANTS:
+    task, results, variants = shipped
+    assert results["policies"] == list(variants)
+    for variant in variants:
         assert results["policy_sha256"][variant] == file_digest(
             shipped_policy_path(task, variant)), variant
 
 
 def test_every_policy_ran_every_planned_trial_once(shipped):
-    task, results = shipped
+    task, results, _ = shipped
     assert results["complete"]
     planned = {(p, s, seed) for p in results["policies"] for s in results["scenarios"]
                for seed in trial_seeds(task, s, results["seed_base"],
@@ -42,13 +47,20 @@ def test_every_policy_ran_every_planned_trial_once(shipped):
 
 
 def test_no_trial_seed_was_trained_on(shipped):
-    task, results = shipped
+    task, results, _ = shipped
     seeds = {t["seed"] for t in results["trials"]}
-    for variant in VARIANTS:
+    for variant in results["policies"]:
         trained = training_seeds(load_checkpoint(shipped_policy_path(task, variant)))
         assert trained and not trained & seeds, variant
 
 
 def test_the_table_is_what_the_trials_give(shipped):
-    _, results = shipped
+    _, results, _ = shipped
     assert results["table"] == aggregate(results["trials"])
+
+
+def test_the_reruns_say_where_they_ran():
+    for _, name, _ in RESULTS_FILES:
+        if "rerun" in name:
+            machine = read_results(REPO_ROOT / "results" / name)["machine"]
+            assert machine["cpu_capability"] and machine["torch"], name
