@@ -33,12 +33,14 @@ def make_parser() -> UserErrorParser:
     return parser
 
 
-def load_policies(paths: list[Path]) -> dict[str, dict]:
+def load_policies(paths: list[Path]) -> tuple[dict[str, dict], str | None]:
     """Per policy (its name, or FILE:NAME where names repeat across files): the success of
-    each (scenario, seed) trial; UserError if a file is unreadable or the setups differ."""
-    loaded, setup = [], None
+    each (scenario, seed) trial; and machine_note of the files' machine records. UserError if
+    a file is unreadable or the setups differ."""
+    loaded, setup, machines = [], None, []
     for path in paths:
         results = read_results(path)
+        machines.append(results.get("machine"))
         by_policy = trials_by_key(results["trials"])
         here = {f: results.get(f) for f in SETUP_FIELDS}
         if setup is not None and here != setup[1]:
@@ -52,14 +54,13 @@ def load_policies(paths: list[Path]) -> dict[str, dict]:
     for path, by_policy in loaded:
         for name, trials in by_policy.items():
             policies[f"{path.name}:{name}" if names.count(name) > 1 else name] = trials
-    return policies
+    return policies, machine_note(machines)
 
 
-def machine_note(paths: list[Path]) -> str | None:
+def machine_note(records: list[dict | None]) -> str | None:
     """A one-line note where the files' trials may not have run on one machine (their
     `machine` records differ, or a file has none), else None."""
-    records = [read_results(path).get("machine") for path in paths]
-    if len(paths) < 2 or all(same_numerics(records[0], r) for r in records[1:]):
+    if len(records) < 2 or all(same_numerics(records[0], r) for r in records[1:]):
         return None
     return ("note: these files do not record one machine; a trial's outcome can change with "
             "the machine as well as the policy, so pairs across machines differ more (README "
@@ -90,7 +91,7 @@ def format_comparison(policies: dict[str, dict], reference: str) -> str:
 def main(argv: list[str] | None = None) -> None:
     """Entry point: read the results files, print the paired comparison."""
     args = make_parser().parse_args(argv)
-    policies = load_policies(args.results)
+    policies, note = load_policies(args.results)
     reference = args.reference or next(iter(policies))
     if reference not in policies:
         raise UserError(f"--reference {reference!r} is not among the policies "
@@ -98,7 +99,6 @@ def main(argv: list[str] | None = None) -> None:
     if len(policies) < 2:
         raise UserError("only one policy in the results: nothing to compare it with")
     print(format_comparison(policies, reference))
-    note = machine_note(args.results)
     if note:
         print(note)
 

@@ -149,9 +149,9 @@ def main(argv: list[str] | None = None) -> None:
         resumed_from = {"file": str(source), "trials": len(earlier), **provenance}
         print(f"resuming: {len(earlier)} of {len(trials)} trials already finished in {source}")
         if earlier and not same_numerics(provenance["machine"], setup["machine"]):
-            print(f"note: {source} does not record this machine (CPU, vector instructions "
-                  f"and drake, torch, numpy versions); its trials may not be what this "
-                  f"machine would run on their seeds")
+            print(f"note: {source} does not record this machine (CPU, vector instructions, "
+                  f"Python, drake, torch and numpy versions); its trials may not be what "
+                  f"this machine would run on their seeds")
     elif partial.exists():
         raise UserError(f"{partial} holds the trials of an unfinished evaluation: add --resume "
                         f"to finish it, or delete it")

@@ -69,8 +69,9 @@ def machine_record() -> dict:
 
 def same_numerics(a: dict | None, b: dict | None) -> bool:
     """Whether two machine records promise the same floating-point results: same CPU, vector
-    instructions and library versions (the platform string may differ by kernel release)."""
+    instructions, Python and library versions (the platform string may differ by kernel
+    release)."""
     if a is None or b is None:
         return False
-    keys = ("cpu", "cpu_flags", "cpu_capability", *LIBRARIES)
+    keys = ("cpu", "cpu_flags", "cpu_capability", "python", *LIBRARIES)
     return all(a.get(k) == b.get(k) for k in keys)
