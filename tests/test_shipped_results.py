@@ -17,7 +17,7 @@ from acp_drake.policy.shipped import REPO_ROOT, shipped_policy_path
 
 # (task, file, the variants it evaluated); the reruns: README "Reproducible on one machine"
 RESULTS_FILES = [("flip", "flip.json", VARIANTS), ("wipe", "wipe.json", VARIANTS),
-                 ("flip", "flip_rerun.json", VARIANTS), ("wipe", "wipe_acp_rerun.json", ("acp",))]
+                 ("flip", "flip_rerun.json", VARIANTS), ("wipe", "wipe_rerun.json", VARIANTS)]
 
 
 @pytest.fixture(params=RESULTS_FILES, ids=[name for _, name, _ in RESULTS_FILES])
