@@ -264,6 +264,23 @@ def test_policy_drives_the_station_through_the_decoder(wipe_scenario):
     assert recorder.observations[0]["images"].mean() > 10
 
 
+def test_a_deployed_policy_sees_the_spectrogram_it_was_trained_on(wipe_scenario):
+    import dataclasses as dc
+
+    from acp_drake.learning.spectrogram import SpectrogramConfig
+    from acp_drake.policy.deploy import attach_policy
+    from acp_drake.station.cameras import add_wrist_cameras
+    from acp_drake.station.station import add_station
+
+    config = tiny_config("acp", "flip", spectrogram=SpectrogramConfig(signed_dc=True))
+    builder = DiagramBuilder()
+    station = add_station(builder, wipe_scenario)
+    cameras = add_wrist_cameras(builder, station, WristCameraConfig(size=[32, 32]))
+    wiring = attach_policy(builder, station, cameras, ACPPolicy(config).eval(), seed=0)
+    assert [dc.asdict(e.config) for e in wiring.spectrograms] == (
+        [dc.asdict(config.spectrogram)] * len(station.arms))
+
+
 def test_a_policy_runs_with_the_camera_it_was_trained_on():
     """The task's camera config is replaced by the policy's image size, rate, field of view
     and mount (a camera elsewhere on the tool would show the policy another picture)."""

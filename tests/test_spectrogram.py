@@ -56,3 +56,16 @@ def test_leaf_system_matches_the_function_and_uses_the_newest_samples():
     assert np.allclose(out.reshape(6, 30, 17), spectrogram(buffer[-1000:]))
     with pytest.raises(ValueError, match="needs 1000"):
         SpectrogramEncoder(buffer_size=500)
+
+
+def test_signed_dc_keeps_the_direction_of_a_steady_force_and_leaves_the_other_bins():
+    push = np.zeros((1000, 6))
+    push[:, 0], push[:, 2] = 3.0, -3.0
+    plain = spectrogram(push)
+    assert np.allclose(plain[0], plain[2])  # the paper's amplitude: push and pull alike
+    signed = spectrogram(push, SpectrogramConfig(signed_dc=True))
+    assert np.allclose(signed[0, 0], np.log1p(3.0 / 1e-3), rtol=1e-5)
+    assert np.allclose(signed[2, 0], -signed[0, 0])
+    assert np.allclose(signed[:, 1:], plain[:, 1:])
+    assert np.allclose(spectrogram(np.zeros((1000, 6)), SpectrogramConfig(signed_dc=True))[:, 0],
+                       0.0)

@@ -13,6 +13,11 @@ oldest first) the short-time Fourier transform that gives exactly that shape is:
   ``log(eps + |X|)`` with ``eps = 1e-3`` N (or N m): the sensor noise (about 5 mN per bin) sits
   above the floor and a 30 N press is only ~10 units higher, so both reach the encoder.
 
+The amplitude drops the sign of the force: a push and a pull of 3 N read alike. With
+``signed_dc`` (off by default, the paper's spectrogram) bin 0, each frame's windowed mean
+and a real number, is kept signed instead, as ``sign(X0) log(1 + |X0| / eps)``: 0 for no
+force, monotone in the signed force, as large as the other bins' range.
+
 Every function is vectorised over leading batch dimensions.
 """
 
@@ -36,6 +41,7 @@ class SpectrogramConfig:
     hop: int = 54  # frame hop [samples]
     n_bins: int = 30  # frequency bins kept, from 0 Hz
     eps: float = 1e-3  # floor of the log amplitude [N or N m]
+    signed_dc: bool = False  # bin 0 as a signed log of the windowed mean (module doc)
 
 
 def spectrogram_shape(config: SpectrogramConfig | None = None) -> tuple[int, int, int]:
@@ -70,4 +76,8 @@ def spectrogram(wrench: ArrayLike, config: SpectrogramConfig | None = None) -> N
     window = np.hanning(cfg.n_fft + 2)[1:-1]  # periodic-like Hann without zero end samples
     spectrum = np.fft.rfft(x * window, axis=-1)[..., :n_bins]
     amplitude = np.abs(spectrum) / window.sum()
-    return np.log(cfg.eps + np.swapaxes(amplitude, -1, -2)).astype(np.float32)
+    out = np.log(cfg.eps + amplitude)
+    if cfg.signed_dc:  # the DC term of a real signal is real: keep its sign
+        dc_term = spectrum[..., 0].real / window.sum()
+        out[..., 0] = np.sign(dc_term) * np.log1p(np.abs(dc_term) / cfg.eps)
+    return np.swapaxes(out, -1, -2).astype(np.float32)

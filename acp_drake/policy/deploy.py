@@ -77,7 +77,8 @@ def policy_camera_config(camera, policy):
 def attach_policy(builder: DiagramBuilder, station, cameras: list, policy,
                   seed: int | None = None) -> PolicyWiring:
     """A PolicySystem for a loaded ACPPolicy, wired into the station's arms and cameras; `seed`
-    (the episode's) seeds its sampling noise."""
+    (the episode's) seeds its sampling noise. Its spectrograms are computed as in training."""
     system = PolicySystem.from_policy(policy, arm_names=[a.config.name for a in station.arms],
                                       seed=seed)
-    return add_policy_system(builder, station, cameras, system)
+    return add_policy_system(builder, station, cameras, system,
+                             spectrogram=policy.config.spectrogram)

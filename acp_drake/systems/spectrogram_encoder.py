@@ -29,6 +29,11 @@ class SpectrogramEncoder(LeafSystem):
         self._input = self.DeclareVectorInputPort("wrench_buffer", 6 * self._buffer_size)
         self.DeclareVectorOutputPort("spectrogram", int(np.prod(self.shape)), self._calc)
 
+    @property
+    def config(self) -> SpectrogramConfig:
+        """The STFT settings this encoder applies (the policy's, when deployed)."""
+        return self._config
+
     def _calc(self, context: Context, output: BasicVector) -> None:
         window = self._input.Eval(context).reshape(self._buffer_size, 6)
         window = window[-self._config.n_samples:]
