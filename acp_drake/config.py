@@ -277,6 +277,13 @@ class FlipTaskConfig:
     slide_force: list[float] = dc.field(default_factory=lambda: [3.0, 5.0])
     release_deg: float = 85.0
     release_rest_time: float = 0.0
+    # A teacher episode that ends before the teacher has let go (the time limit reached
+    # mid-task) still counts as a success if the item stands turned at the end: the shim,
+    # which this finger cannot push past its tipping angle, is pushed to about 78 degrees,
+    # backed off from (it falls back) and pushed up again until the limit. True: such an
+    # episode fails ("unfinished"), so `collect` keeps only demonstrations the teacher
+    # finished. The shipped flipping policies were trained without it (README "Item flipping").
+    teacher_must_finish: bool = False
     contact_on_force: float = 1.0  # the touch phase ends above this sensor force [N]
     # Your own items: when given, one of them is drawn per episode instead of the scenario's
     # item set (the fixture and its pose still follow the scenario).

@@ -61,7 +61,9 @@ def test_a_users_own_items_replace_the_scenarios():
 
 
 def test_teacher_flips_a_training_item():
-    summary = run(scenario=_scenario("train_items", 0, duration=8.0), progress=False)
+    scenario = _scenario("train_items", 0, duration=8.0)
+    scenario.flip.teacher_must_finish = True  # it does: lets go and retreats in time
+    summary = run(scenario=scenario, progress=False)
     assert summary.keys() >= SUMMARY_FIELDS
     assert summary["sim_time_s"] < 7.0  # ends teacher_settle_time after the teacher is done
     assert summary["item"] == "marker"
@@ -81,3 +83,11 @@ def test_run_command_runs_the_flip_teacher(tmp_path):
     summary = json.loads(out.read_text())
     assert summary["task"] == "flip" and summary["scenario"] == "unseen_items"
     assert summary.keys() >= SUMMARY_FIELDS
+
+
+def test_a_teacher_cut_off_before_it_lets_go_is_unfinished_when_it_must_finish():
+    scenario = _scenario("train_items", 0, duration=3.0)
+    scenario.flip.teacher_must_finish = True
+    summary = run(scenario=scenario, progress=False)
+    assert summary["rotation_deg"] > 70.0, summary  # turned: a success by the rotation alone
+    assert summary["failure"] == "unfinished" and not summary["success"], summary

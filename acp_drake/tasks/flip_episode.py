@@ -158,8 +158,9 @@ class FlipEpisode:
 
         failure: None, "force_limit" (the protective stop), "fixture_lost" (the fixture was
         pushed off by more than FIXTURE_LOST_M), "dropped" (the item had turned past
-        DROP_PEAK_DEG and fell back), "stuck" (no progress for `stuck_time` at the end) or
-        "timeout" (still turning when the episode ended)."""
+        DROP_PEAK_DEG and fell back), "stuck" (no progress for `stuck_time` at the end),
+        "timeout" (still turning when the episode ended) or, with `teacher_must_finish`,
+        "unfinished" (turned, but the teacher had not let go when the episode ended)."""
         self._update(root)
         cfg = self.scenario.flip
         plant = self.station.plant
@@ -183,6 +184,10 @@ class FlipEpisode:
                 failure = "stuck"
             else:
                 failure = "timeout"
+        elif self.done is not None and cfg.teacher_must_finish:
+            self.done.finished(root)  # notes a finish since the monitor's last look
+            if self.done.done_time is None:
+                failure = "unfinished"
         summary = {
             "scenario": cfg.scenario,
             "item": self.scene.item.name,
