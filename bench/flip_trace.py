@@ -1,0 +1,102 @@
+"""How a flipping policy pushed one item: rotation, force and its plan's target over time.
+
+    python bench/flip_trace.py [--policy acp|PATH] [--scenario train_items] [--seed 1000000]
+        [--duration 10] [--every 0.1]
+
+Runs one evaluation trial as `evaluate` does (the same scenario, seed and 0.1 s steps, ending
+when its outcome is settled) and prints, every S seconds: the item's rotation, the sensor's
+force, the finger's position, where the executed plan's virtual target lies from it (a target
+ahead of the finger is a push; one on it holds still) and the stiffness's largest and smallest
+eigenvalues. Last, the trial's success, failure and rotations, as its results-file entry has
+them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from pydrake.common import RandomGenerator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorStatus
+from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.primitives import LogVectorOutput
+
+from acp_drake.cli import exit_on_user_error
+from acp_drake.evaluation.runner import Trial, trial_scenario
+from acp_drake.policy.shipped import policy_file
+from acp_drake.run import load_trained_policy
+from acp_drake.tasks.flip_episode import build_flip_episode
+
+PERIOD, STEP = 0.02, 0.1  # the loggers' period; the simulation's steps, as `run` takes them [s]
+
+
+@exit_on_user_error
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--policy", default="acp")
+    parser.add_argument("--scenario", default="train_items")
+    parser.add_argument("--seed", type=int, default=1_000_000)
+    parser.add_argument("--duration", type=float, default=10.0)
+    parser.add_argument("--every", type=float, default=0.1, help="print every this many seconds")
+    args = parser.parse_args()
+    path = policy_file(args.policy, "flip")
+    policy = load_trained_policy(path, "flip")
+    scenario = trial_scenario(Trial("flip", args.policy, str(path), args.scenario, args.seed,
+                                    args.duration))
+    with tempfile.TemporaryDirectory() as workdir:
+        builder = DiagramBuilder()
+        episode = build_flip_episode(builder, scenario, Path(workdir), policy=policy)
+        arm = episode.station.arms[0]
+        tcp = builder.GetSubsystemByName(f"{arm.config.name}_tcp_pose")
+        decoder = builder.GetSubsystemByName(f"{arm.config.name}_decoder")
+        logs = {"pose": LogVectorOutput(tcp.get_output_port(), builder, PERIOD),
+                "force": LogVectorOutput(arm.sensor.GetOutputPort("wrench_world"), builder,
+                                         PERIOD),
+                "target": LogVectorOutput(decoder.GetOutputPort("target_pose"), builder, PERIOD),
+                "k": LogVectorOutput(decoder.GetOutputPort("stiffness"), builder, PERIOD)}
+        diagram = builder.Build()
+        simulator = Simulator(diagram)
+        ApplySimulatorConfig(scenario.simulator_config, simulator)
+        rotation: list[tuple[float, float]] = []
+
+        def monitor(root):
+            settled = episode.monitor(root)
+            if not rotation or root.get_time() >= rotation[-1][0] + PERIOD:
+                rotation.append((root.get_time(), episode.rotation_deg))
+            if settled:
+                return EventStatus.ReachedTermination(diagram, "the outcome is settled")
+            return EventStatus.Succeeded()
+
+        simulator.set_monitor(monitor)
+        context = simulator.get_mutable_context()
+        diagram.SetRandomContext(context, RandomGenerator(args.seed))
+        simulator.Initialize()
+        steps = max(1, round(args.duration / STEP))
+        for k in range(1, steps + 1):
+            status = simulator.AdvanceTo(args.duration * k / steps)
+            if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
+                break
+        data = {name: log.FindLog(context) for name, log in logs.items()}
+        times = data["pose"].sample_times()
+        rot_t, rot = np.array(rotation).T
+        step = max(1, round(args.every / PERIOD))
+        print(f"item {episode.scene.item.name} ({episode.scene.item.kind})")
+        for i in range(0, len(times), step):
+            p = data["pose"].data()[:3, i]
+            ahead = (data["target"].data()[:3, i] - p) * 1000
+            eig = np.linalg.eigvalsh(data["k"].data()[:9, i].reshape(3, 3))
+            r = rot[min(np.searchsorted(rot_t, times[i]), len(rot) - 1)]
+            print(f"t {times[i]:5.2f} s: rotation {r:5.1f} deg, force "
+                  f"{np.linalg.norm(data['force'].data()[:3, i]):4.1f} N, finger "
+                  f"{np.round(p, 3).tolist()} m, target ahead {np.round(ahead, 1).tolist()} mm,"
+                  f" k {eig[-1]:6.0f} / {eig[0]:6.0f} N/m")
+        summary = episode.summarize(context)
+        print(json.dumps({k: summary.get(k) for k in ("success", "failure", "rotation_deg",
+                                                      "max_rotation_deg")}))
+
+
+if __name__ == "__main__":
+    main()
