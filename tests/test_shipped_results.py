@@ -1,6 +1,6 @@
-"""The results files behind the README's tables (results/<task>.json, and the reruns on a
-second machine): made by the shipped checkpoints, complete, on seeds none of them trained on,
-and their table is what the trials give."""
+"""The results files behind the README's tables (results/<task>.json, and the wiping rerun on
+a second machine): made by the shipped checkpoints, complete, on seeds none of them trained
+on, and their table is what the trials give."""
 
 from __future__ import annotations
 
@@ -15,9 +15,11 @@ from acp_drake.policy.checkpoint import load_checkpoint
 from acp_drake.policy.config import VARIANTS
 from acp_drake.policy.shipped import REPO_ROOT, shipped_policy_path
 
-# (task, file, the variants it evaluated); the reruns: README "Reproducible on one machine"
+# (task, file, the variants it evaluated); the rerun: README "Reproducible on one machine"
 RESULTS_FILES = [("flip", "flip.json", VARIANTS), ("wipe", "wipe.json", VARIANTS),
-                 ("flip", "flip_rerun.json", VARIANTS), ("wipe", "wipe_rerun.json", VARIANTS)]
+                 ("wipe", "wipe_rerun.json", VARIANTS)]
+# The files made since results files record their machine.
+WITH_MACHINE = ["flip.json", "wipe_rerun.json"]
 
 
 @pytest.fixture(params=RESULTS_FILES, ids=[name for _, name, _ in RESULTS_FILES])
@@ -59,8 +61,7 @@ def test_the_table_is_what_the_trials_give(shipped):
     assert results["table"] == aggregate(results["trials"])
 
 
-def test_the_reruns_say_where_they_ran():
-    for _, name, _ in RESULTS_FILES:
-        if "rerun" in name:
-            machine = read_results(REPO_ROOT / "results" / name)["machine"]
-            assert machine["cpu_capability"] and machine["torch"], name
+def test_the_newer_files_say_where_they_ran():
+    for name in WITH_MACHINE:
+        machine = read_results(REPO_ROOT / "results" / name)["machine"]
+        assert machine["cpu_capability"] and machine["torch"], name
