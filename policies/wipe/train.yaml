@@ -1,6 +1,7 @@
 # PolicyConfig overrides of the shipped vase-wiping policies (all four variants), the same as
 # the flipping policies' but for 15 epochs, the image history and the execution settings
-# below: on 200 two-arm demonstrations, three variants training at once on a 2-core CPU took
+# below, and the paper's spectrogram (the flipping ones keep the sign of its 0 Hz bin): on
+# 200 two-arm demonstrations, three variants training at once on a 2-core CPU took
 # 50 min (45-52 samples/s each):
 #   python -m acp_drake.train --task wipe --data data/wipe.zarr --variant V \
 #       --config policies/wipe/train.yaml --out runs/wipe_V
