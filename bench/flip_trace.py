@@ -5,10 +5,10 @@
 
 Runs one evaluation trial as `evaluate` does (the same scenario, seed and 0.1 s steps, ending
 when its outcome is settled) and prints, every S seconds: the item's rotation, the sensor's
-force, the finger's position, where the executed plan's virtual target lies from it (a target
-ahead of the finger is a push; one on it holds still) and the stiffness's largest and smallest
-eigenvalues. Last, the trial's success, failure and rotations, as its results-file entry has
-them.
+force, the finger's position, the item's position (its body origin: whether a push slides
+it), where the executed plan's virtual target lies from it (a target ahead of the finger is a
+push; one on it holds still) and the stiffness's largest and smallest eigenvalues. Last, the
+trial's success, failure and rotations, as its results-file entry has them.
 """
 
 from __future__ import annotations
@@ -60,12 +60,15 @@ def main() -> None:
         diagram = builder.Build()
         simulator = Simulator(diagram)
         ApplySimulatorConfig(scenario.simulator_config, simulator)
-        rotation: list[tuple[float, float]] = []
+        plant = episode.station.plant
+        item_log: list[tuple[float, ...]] = []  # time, rotation [deg], item position [m]
 
         def monitor(root):
             settled = episode.monitor(root)
-            if not rotation or root.get_time() >= rotation[-1][0] + PERIOD:
-                rotation.append((root.get_time(), episode.rotation_deg))
+            if not item_log or root.get_time() >= item_log[-1][0] + PERIOD:
+                X_WI = plant.EvalBodyPoseInWorld(plant.GetMyContextFromRoot(root),
+                                                 episode.item_body)
+                item_log.append((root.get_time(), episode.rotation_deg, *X_WI.translation()))
             if settled:
                 return EventStatus.ReachedTermination(diagram, "the outcome is settled")
             return EventStatus.Succeeded()
@@ -81,17 +84,19 @@ def main() -> None:
                 break
         data = {name: log.FindLog(context) for name, log in logs.items()}
         times = data["pose"].sample_times()
-        rot_t, rot = np.array(rotation).T
+        rot_t, rot, *item_xyz = np.array(item_log).T
+        item_xyz = np.array(item_xyz).T
         step = max(1, round(args.every / PERIOD))
         print(f"item {episode.scene.item.name} ({episode.scene.item.kind})")
         for i in range(0, len(times), step):
             p = data["pose"].data()[:3, i]
             ahead = (data["target"].data()[:3, i] - p) * 1000
             eig = np.linalg.eigvalsh(data["k"].data()[:9, i].reshape(3, 3))
-            r = rot[min(np.searchsorted(rot_t, times[i]), len(rot) - 1)]
-            print(f"t {times[i]:5.2f} s: rotation {r:5.1f} deg, force "
+            j = min(np.searchsorted(rot_t, times[i]), len(rot) - 1)
+            print(f"t {times[i]:5.2f} s: rotation {rot[j]:5.1f} deg, force "
                   f"{np.linalg.norm(data['force'].data()[:3, i]):4.1f} N, finger "
-                  f"{np.round(p, 3).tolist()} m, target ahead {np.round(ahead, 1).tolist()} mm,"
+                  f"{np.round(p, 3).tolist()} m, item {np.round(item_xyz[j], 3).tolist()} m, "
+                  f"target ahead {np.round(ahead, 1).tolist()} mm,"
                   f" k {eig[-1]:6.0f} / {eig[0]:6.0f} N/m")
         summary = episode.summarize(context)
         print(json.dumps({k: summary.get(k) for k in ("success", "failure", "rotation_deg",
