@@ -22,6 +22,8 @@ from acp_drake.cli import UserErrorParser, exit_on_user_error
 from acp_drake.dataset.store import list_episodes, open_store
 from acp_drake.errors import UserError
 
+DOWN_M, UP_M = 0.035, 0.045  # a descent: below DOWN_M after above UP_M [m]
+
 
 def descents(z: np.ndarray, down: float, up: float) -> int:
     """How many times z falls below `down` after being above `up` (it starts above)."""
@@ -38,8 +40,8 @@ def descents(z: np.ndarray, down: float, up: float) -> int:
 def main() -> None:
     parser = UserErrorParser(description=__doc__.split("\n")[0])
     parser.add_argument("store", type=Path)
-    parser.add_argument("--down", type=float, default=0.035, help="[m]")
-    parser.add_argument("--up", type=float, default=0.045, help="[m]")
+    parser.add_argument("--down", type=float, default=DOWN_M, help="[m]")
+    parser.add_argument("--up", type=float, default=UP_M, help="[m]")
     args = parser.parse_args()
     if not args.down < args.up:
         parser.error("--down must be below --up")

@@ -7,8 +7,9 @@ Runs one evaluation trial as `evaluate` does (the same scenario, seed and 0.1 s 
 when its outcome is settled) and prints, every S seconds: the item's rotation, the sensor's
 force, the finger's position, the item's position (its body origin: whether a push slides
 it), where the executed plan's virtual target lies from it (a target ahead of the finger is a
-push; one on it holds still) and the stiffness's largest and smallest eigenvalues. Last, the
-trial's success, failure and rotations, as its results-file entry has them.
+push; one on it holds still) and the stiffness's largest and smallest eigenvalues. Last, how
+many times the finger came down on the item (bench/flip_descents.py's count, on the 50 Hz log)
+and the trial's success, failure and rotations, as its results-file entry has them.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from flip_descents import DOWN_M, UP_M, descents  # beside this script in bench/
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorStatus
 from pydrake.systems.framework import DiagramBuilder, EventStatus
@@ -98,6 +100,8 @@ def main() -> None:
                   f"{np.round(p, 3).tolist()} m, item {np.round(item_xyz[j], 3).tolist()} m, "
                   f"target ahead {np.round(ahead, 1).tolist()} mm,"
                   f" k {eig[-1]:6.0f} / {eig[0]:6.0f} N/m")
+        print(f"descents: {descents(data['pose'].data()[2], DOWN_M, UP_M)} (the finger below "
+              f"{DOWN_M} m after above {UP_M} m)")
         summary = episode.summarize(context)
         print(json.dumps({k: summary.get(k) for k in ("success", "failure", "rotation_deg",
                                                       "max_rotation_deg")}))
