@@ -32,6 +32,7 @@ CHECKPOINT = "checkpoints/latest.pt"
 FINAL = "policy.pt"
 PLOT = "loss.png"
 MAX_FORCE_FIT_SAMPLES = 2000
+MAX_FREE_SPACE_SAMPLES = 2000  # free-space force inputs kept for train.force_swap_prob
 
 
 def parse_args(argv: list[str] | None) -> object:
@@ -159,6 +160,7 @@ def train(args) -> Path:
         open_store,
         store_layout,
     )
+    from acp_drake.policy.force_swap import free_space_bank, swap_forces
 
     rank, world, local_rank = _distributed()
     device = _device(args.device, local_rank)
@@ -183,6 +185,9 @@ def train(args) -> Path:
     policy = ACPPolicy(config)
     policy.normalizer.fit(train_set.actions, train_set.pose_features,
                           train_set.force_samples(MAX_FORCE_FIT_SAMPLES, tc.seed))
+    free_forces = (free_space_bank(train_set, MAX_FREE_SPACE_SAMPLES, tc.seed)
+                   if tc.force_swap_prob > 0.0 else None)
+    swap_draws = torch.Generator()
     policy.to(device)
     optimizer = torch.optim.AdamW(policy.parameters(), lr=tc.lr, betas=tuple(tc.betas),
                                   weight_decay=tc.weight_decay)
@@ -230,6 +235,12 @@ def train(args) -> Path:
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
         (out / CHECKPOINT).parent.mkdir(exist_ok=True)
+        if free_forces is not None:
+            share = np.mean([train_set.swappable(i) for i in range(len(train_set))])
+            after = (f" {tc.force_swap_after_contact_s:g} s or more after their first contact "
+                     f"({share:.0%} of them)" if tc.force_swap_after_contact_s >= 0.0 else "")
+            print(f"force swap: {tc.force_swap_prob:.0%} of the training samples{after} see one "
+                  f"of {len(free_forces)} free-space force inputs", file=sys.stderr)
         print(f"{config.variant} on {args.data}: {len(train_set)} train samples "
               f"({len(info['train_episodes'])} episodes), {len(val_set)} validation "
               f"({len(info['val_episodes'])}); {sum(p.numel() for p in policy.parameters()):,} "
@@ -242,9 +253,13 @@ def train(args) -> Path:
         if sampler is not None:
             sampler.set_epoch(epoch)
         order.manual_seed(tc.seed * 100003 + epoch)  # the same batches after a resume
+        swap_draws.manual_seed((tc.seed * 100019 + epoch) * world + rank)  # and the same swaps
         model.train()
         total, count, t0 = 0.0, 0, time.perf_counter()
         for batch in loader:
+            if free_forces is not None:
+                batch["force"] = swap_forces(batch["force"], free_forces, tc.force_swap_prob,
+                                             swap_draws, batch.pop("force_swap_ok"))
             batch = _to(batch, device)
             loss = model(batch)
             optimizer.zero_grad(set_to_none=True)

@@ -71,6 +71,15 @@ class TrainConfig:
     checkpoint_every: int = 10  # epochs between checkpoints
     num_workers: int = 0
     seed: int = 0
+    # Share of the training samples whose force input is swapped for that of a random sample
+    # out of contact (acp_drake.policy.force_swap), so that the policy learns to keep pushing
+    # from what it sees and where it is when its force reading is lost. 0, the paper's and the
+    # default, swaps none. Checkpoints saved before this field existed are 0.
+    force_swap_prob: float = 0.0
+    # With force_swap_prob: swap only samples observed at least this long [s] after their
+    # episode's first contact (acp_drake.policy.contact_height.first_contact, any arm), so
+    # that the force still says when a push begins; negative, the default: any sample.
+    force_swap_after_contact_s: float = -1.0
 
 
 @dc.dataclass
@@ -246,6 +255,9 @@ class PolicyConfig:
             (self.contact_height_weight == 0.0 or self.n_cameras > 0,
              "contact_height_weight needs a camera"),
             (0.0 <= self.train.val_fraction < 1.0, "train.val_fraction must be in [0, 1)"),
+            (0.0 <= self.train.force_swap_prob < 1.0, "train.force_swap_prob must be in [0, 1)"),
+            (self.train.force_swap_prob == 0.0 or self.force_encoder != "none",
+             "train.force_swap_prob needs a force encoder"),
             (self.train.epochs >= 0 and self.train.batch_size > 0, "train.epochs >= 0 and "
                                                                    "train.batch_size > 0"),
         ]

@@ -12,7 +12,10 @@ Samples lie on the policy's 10 Hz grid of each episode, t = t0 + k obs_dt. One s
     from the reference pose (= measured pose), virtual-target and stiffness labels, relative to
     the pose at t;
   contact_height (only with `contact_height_weight` > 0): the first arm's first-contact
-    height above its height at t [m], and 1 if t comes before that contact, else 0.
+    height above its height at t [m], and 1 if t comes before that contact, else 0;
+  force_swap_ok (only with `train.force_swap_prob` > 0): whether t lies at least
+    `train.force_swap_after_contact_s` after the episode's first contact (any arm), or any t
+    where that is negative: the samples whose force the augmentation may swap.
 Train and validation samples come from disjoint episodes (`split_episodes`).
 """
 
@@ -32,7 +35,11 @@ from acp_drake.dataset.layout import recorded_camera
 from acp_drake.errors import UserError
 from acp_drake.policy.actions import encode_actions, pose_features
 from acp_drake.policy.config import PolicyConfig
-from acp_drake.policy.contact_height import contact_height_targets, first_contact_height
+from acp_drake.policy.contact_height import (
+    contact_height_targets,
+    first_contact,
+    first_contact_height,
+)
 from acp_drake.policy.features import force_input
 
 FORMAT = "acp_drake.dataset"
@@ -198,6 +205,7 @@ class ACPDataset(torch.utils.data.Dataset):
         self.episodes = episodes
         dt, cfg = config.obs_dt, config
         index, actions, poses, frames, wrench_end, heights = [], [], [], [], [], []
+        since_contact = []
         for e, episode in enumerate(episodes):
             lead = episode.arms[0].time
             t = lead[0] + dt * np.arange(int(np.floor((lead[-1] - lead[0]) / dt + TIME_TOL)) + 1)
@@ -215,6 +223,10 @@ class ACPDataset(torch.utils.data.Dataset):
                 arm_actions.append(encode_actions(arm.pose[i_future], observed, **labels))
                 arm_poses.append(pose_features(arm.pose[i_past], cfg.absolute_pose_obs))
                 arm_end.append(np.rint((t - arm.wrench_origin) * cfg.spectrogram.sample_rate))
+            rate = cfg.spectrogram.sample_rate
+            touches = [arm.wrench_origin + i / rate for arm in episode.arms
+                       if (i := first_contact(arm.wrench, rate)) is not None]
+            since_contact.append(t - min(touches) if touches else np.full(len(t), -np.inf))
             if cfg.contact_height_weight > 0.0:
                 arm = episode.arms[0]
                 contact = first_contact_height(arm.time, arm.pose, arm.wrench,
@@ -238,6 +250,8 @@ class ACPDataset(torch.utils.data.Dataset):
                                else None)
         self._window = (cfg.spectrogram.n_samples if cfg.force_encoder == "fft"
                         else cfg.conv_samples)
+        # (n,) seconds since the episode's first contact (-inf: none); see force_swap_ok
+        self.since_contact = np.concatenate(since_contact) if since_contact else np.zeros(0)
 
     def __len__(self) -> int:
         return len(self._index)
@@ -265,7 +279,14 @@ class ACPDataset(torch.utils.data.Dataset):
             item["force"] = force_input(self.raw_force(i), self.config)
         if self.contact_height is not None:
             item["contact_height"] = self.contact_height[i]
+        if self.config.train.force_swap_prob > 0.0:
+            item["force_swap_ok"] = self.swappable(i)
         return item
+
+    def swappable(self, i: int) -> bool:
+        """Whether the force-swap augmentation may swap sample i's force (see the module doc)."""
+        after = self.config.train.force_swap_after_contact_s
+        return bool(after < 0.0 or self.since_contact[i] >= after)
 
     def force_samples(self, max_samples: int, seed: int) -> NDArray[np.float32] | None:
         """Force inputs of up to `max_samples` random samples (for fitting the normaliser)."""
