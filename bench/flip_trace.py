@@ -8,8 +8,10 @@ when its outcome is settled) and prints, every S seconds: the item's rotation, t
 force, the finger's position, the item's position (its body origin: whether a push slides
 it), where the executed plan's virtual target lies from it (a target ahead of the finger is a
 push; one on it holds still) and the stiffness's largest and smallest eigenvalues. Last, how
-many times the finger came down on the item (bench/flip_descents.py's count, on the 50 Hz log)
-and the trial's success, failure and rotations, as its results-file entry has them.
+many times the finger came down on the item (bench/flip_descents.py's count, on the 50 Hz log);
+how many samples of that log had a compliant plan (smallest stiffness below 1000 N/m), how many
+of those sensed under 0.5 N (a push on nothing) and how far their virtual target lay from the
+finger; and the trial's success, failure and rotations, as its results-file entry has them.
 """
 
 from __future__ import annotations
@@ -33,6 +35,9 @@ from acp_drake.run import load_trained_policy
 from acp_drake.tasks.flip_episode import build_flip_episode
 
 PERIOD, STEP = 0.02, 0.1  # the loggers' period; the simulation's steps, as `run` takes them [s]
+# A plan whose smallest stiffness is below SOFT_K [N/m] is compliant (pushing); under LOST_N [N]
+# it pushes on nothing.
+SOFT_K, LOST_N = 1000.0, 0.5
 
 
 @exit_on_user_error
@@ -102,6 +107,17 @@ def main() -> None:
                   f" k {eig[-1]:6.0f} / {eig[0]:6.0f} N/m")
         print(f"descents: {descents(data['pose'].data()[2], DOWN_M, UP_M)} (the finger below "
               f"{DOWN_M} m after above {UP_M} m)")
+        k_min = np.linalg.eigvalsh(data["k"].data()[:9].T.reshape(-1, 3, 3))[:, 0]
+        soft = k_min < SOFT_K
+        if soft.any():
+            lost = soft & (np.linalg.norm(data["force"].data()[:3], axis=0) < LOST_N)
+            ahead = np.linalg.norm(data["target"].data()[:3] - data["pose"].data()[:3], axis=0)
+            print(f"compliant: {soft.sum()} of {len(soft)} samples with the smallest stiffness "
+                  f"below {SOFT_K:.0f} N/m, {lost.sum()} of them with under {LOST_N} N of force; "
+                  f"the virtual target then {np.median(ahead[soft]) * 1000:.1f} mm from the "
+                  f"finger (median)")
+        else:
+            print(f"compliant: none of {len(soft)} samples below {SOFT_K:.0f} N/m")
         summary = episode.summarize(context)
         print(json.dumps({k: summary.get(k) for k in ("success", "failure", "rotation_deg",
                                                       "max_rotation_deg")}))
