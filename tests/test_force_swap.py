@@ -1,5 +1,6 @@
-"""The force-swap augmentation: swaps about the share asked for, swaps in free-space force inputs
-only, repeats with its seed, and reaches training through `train.force_swap_prob`."""
+"""The force-swap augmentation: swaps about the share asked for, only where allowed, swaps in
+free-space force inputs only, waits the delay after the first contact, repeats with its seed,
+and reaches training through `train.force_swap_prob`."""
 
 from __future__ import annotations
 
@@ -15,7 +16,6 @@ from acp_drake.policy.config import TrainConfig
 from acp_drake.policy.dataset import load_dataset
 from acp_drake.policy.features import force_input
 from acp_drake.policy.force_swap import (
-    FREE_SPACE_N,
     free_space_bank,
     is_free_space,
     swap_forces,
@@ -56,7 +56,6 @@ def test_the_bank_holds_free_space_force_inputs_only(tmp_path):
     assert len(free_space_bank(train, 3, seed=0)) == 3
     with pytest.raises(UserError, match="free-space"):
         free_space_bank(train, 10, seed=0, max_newton=0.0)
-    assert FREE_SPACE_N < 2.0  # the synthetic presses are 2-8 N
 
 
 def test_only_eligible_rows_are_swapped():
