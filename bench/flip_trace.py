@@ -94,11 +94,15 @@ def main() -> None:
         rot_t, rot, *item_xyz = np.array(item_log).T
         item_xyz = np.array(item_xyz).T
         step = max(1, round(args.every / PERIOD))
+        # per logged sample: the stiffness's eigenvalues (ascending) and the virtual target's
+        # offset from the finger [m]
+        eigs = np.linalg.eigvalsh(data["k"].data()[:9].T.reshape(-1, 3, 3))
+        offsets = data["target"].data()[:3] - data["pose"].data()[:3]
         print(f"item {episode.scene.item.name} ({episode.scene.item.kind})")
         for i in range(0, len(times), step):
             p = data["pose"].data()[:3, i]
-            ahead = (data["target"].data()[:3, i] - p) * 1000
-            eig = np.linalg.eigvalsh(data["k"].data()[:9, i].reshape(3, 3))
+            ahead = offsets[:, i] * 1000
+            eig = eigs[i]
             j = min(np.searchsorted(rot_t, times[i]), len(rot) - 1)
             print(f"t {times[i]:5.2f} s: rotation {rot[j]:5.1f} deg, force "
                   f"{np.linalg.norm(data['force'].data()[:3, i]):4.1f} N, finger "
@@ -107,11 +111,10 @@ def main() -> None:
                   f" k {eig[-1]:6.0f} / {eig[0]:6.0f} N/m")
         print(f"descents: {descents(data['pose'].data()[2], DOWN_M, UP_M)} (the finger below "
               f"{DOWN_M} m after above {UP_M} m)")
-        k_min = np.linalg.eigvalsh(data["k"].data()[:9].T.reshape(-1, 3, 3))[:, 0]
-        soft = k_min < SOFT_K
+        soft = eigs[:, 0] < SOFT_K
         if soft.any():
             lost = soft & (np.linalg.norm(data["force"].data()[:3], axis=0) < LOST_N)
-            ahead = np.linalg.norm(data["target"].data()[:3] - data["pose"].data()[:3], axis=0)
+            ahead = np.linalg.norm(offsets, axis=0)
             print(f"compliant: {soft.sum()} of {len(soft)} samples with the smallest stiffness "
                   f"below {SOFT_K:.0f} N/m, {lost.sum()} of them with under {LOST_N} N of force; "
                   f"the virtual target then {np.median(ahead[soft]) * 1000:.1f} mm from the "
