@@ -6,6 +6,12 @@ Each attempt runs the task's simulated kinesthetic teacher with seed `--seed` + 
 records both arms' streams and wrist-camera frames (acp_drake.dataset.layout). Successful
 episodes are stored (all of them with --keep-failures) until the store holds N episodes;
 rerunning the same command after an interruption resumes where it stopped.
+
+    python -m acp_drake.collect --task flip --takeover-from acp --seed 30000 --episodes 260 \
+        --max_attempts 300 --out data/flip.zarr
+
+adds recovery demonstrations: each attempt rolls the policy out first and, where it loses the
+item, records the teacher taking over from that state (acp_drake.dataset.takeover).
 """
 
 from __future__ import annotations
@@ -45,6 +51,10 @@ def make_parser() -> argparse.ArgumentParser:
                              "'{wipe: {camera: {size: [224, 224]}}}'")
     parser.add_argument("--duration", type=float, default=None,
                         help="simulated seconds per episode (default: 14 wipe, 10 flip)")
+    parser.add_argument("--takeover-from", "--takeover_from", dest="takeover_from",
+                        default=None, metavar="POLICY",
+                        help="flip: roll this policy (a shipped variant or a checkpoint) out "
+                             "first and record the teacher taking over where it loses the item")
     parser.add_argument("--max_attempts", type=int, default=None,
                         help="give up after this many attempts of this run (default: 5 N)")
     return parser
@@ -56,7 +66,7 @@ def main(argv: list[str] | None = None) -> None:
     args = make_parser().parse_args(argv)
     params = CollectParams(task=args.task, scenario=args.scenario, seed=args.seed,
                            scenario_file=args.scenario_file, scenario_text=args.scenario_text,
-                           duration=args.duration)
+                           duration=args.duration, takeover_from=args.takeover_from)
     try:
         report = collect(params, args.out, args.episodes, workers=args.workers,
                          keep_failures=args.keep_failures, max_attempts=args.max_attempts)

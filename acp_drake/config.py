@@ -244,6 +244,24 @@ class FlipItemConfig:
     rgba: list[float] = dc.field(default_factory=lambda: [0.8, 0.6, 0.2, 1.0])
 
 
+@dc.dataclass
+class FlipTakeoverConfig:
+    """Where a teacher episode starts when it takes over from a policy that lost the item
+    (`collect --takeover-from`, acp_drake.dataset.takeover): the tool's (TCP), the item's and
+    the fixture's poses at that moment, each [x, y, z, qw, qx, qy, qz] in world. The scene (item,
+    fixture, teacher's style) is still the seed's, and the item's rotation is still measured
+    from where it lay. Empty: the task's own start."""
+
+    time: float = 0.0  # when the policy lost the item, in its own episode [s] (a record)
+    tool_pose: list[float] = dc.field(default_factory=list)
+    item_pose: list[float] = dc.field(default_factory=list)
+    fixture_pose: list[float] = dc.field(default_factory=list)
+
+    def active(self) -> bool:
+        """Whether the episode starts from a takeover."""
+        return bool(self.tool_pose or self.item_pose or self.fixture_pose)
+
+
 FLIP_SCENARIOS = ("train_items", "unseen_items", "push_and_flip", "fixture_pose",
                   "unstable_fixture")
 
@@ -289,6 +307,8 @@ class FlipTaskConfig:
     # item set (the fixture and its pose still follow the scenario).
     items: list[FlipItemConfig] = dc.field(default_factory=list)
     camera: WristCameraConfig = dc.field(default_factory=WristCameraConfig)
+    # A teacher episode that starts where a policy lost the item (recovery demonstrations).
+    takeover: FlipTakeoverConfig = dc.field(default_factory=FlipTakeoverConfig)
 
 
 @dc.dataclass
@@ -392,12 +412,24 @@ class Scenario:
         if not 0.0 <= self.flip.release_rest_time < math.inf:
             raise UserError(f"flip.release_rest_time must be finite and not negative, got "
                             f"{self.flip.release_rest_time}")
+        _validate_takeover(self.flip.takeover)
         for name in ("press_force", "k_press", "k_high"):
             if getattr(self.script, name) <= 0:
                 raise UserError(f"script.{name} must be positive")
         for task in TASKS:
             _validate_camera(getattr(self, task).camera, f"{task}.camera")
         return self
+
+
+def _validate_takeover(takeover: FlipTakeoverConfig) -> None:
+    if not takeover.active():
+        return
+    for name in ("tool_pose", "item_pose", "fixture_pose"):
+        pose = getattr(takeover, name)
+        if len(pose) != 7 or not all(math.isfinite(float(v)) for v in pose) \
+                or not math.hypot(*pose[3:]) > 1e-6:
+            raise UserError(f"flip.takeover.{name} needs x, y, z [m] and a quaternion qw, qx, qy, "
+                            f"qz (7 finite numbers, the quaternion not zero), got {pose}")
 
 
 def _validate_camera(camera: WristCameraConfig, where: str) -> None:

@@ -11,6 +11,11 @@ episodes' `collect` attribute and in `collection`) and go on up to N episodes.
 Ctrl-C, a crash or a killed parent leaves only whole episodes: the temporaries are removed
 when the store is next opened for writing. A worker that dies (killed, out of memory) is
 replaced and its attempts rerun, a few times; then collect stops (a rerun resumes).
+
+With `takeover_from` (flipping), an attempt first rolls that policy out on the attempt's scene
+and, where the policy loses the item, records the teacher taking over from there
+(acp_drake.dataset.takeover); an attempt whose policy never loses the item fails as
+"no_takeover".
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ from tqdm import tqdm
 from acp_drake.config import DIAGRAMS_DIR, TASKS, Scenario, load_scenario
 from acp_drake.dataset import layout, store
 from acp_drake.dataset.recorder import simulate_episode
+from acp_drake.dataset.takeover import find_takeover, policy_scenario
 from acp_drake.errors import UserError
 from acp_drake.workers import spawn_executor
 
@@ -59,11 +65,14 @@ class CollectParams:
     scenario_file: str | None = None  # default: SCENARIO_FILES[task]
     scenario_text: str = "{}"  # YAML applied on top of the file
     duration: float | None = None  # simulated seconds (default: text, else DEFAULT_DURATIONS)
+    takeover_from: str | None = None  # a flipping policy whose lost items the teacher takes over
 
     def resolved(self) -> CollectParams:
         """The same run with every default filled in (what its key is made of)."""
         if self.task not in TASKS:
             raise UserError(f"unknown task {self.task!r} (choose from {', '.join(TASKS)})")
+        if self.takeover_from is not None and self.task != "flip":
+            raise UserError("--takeover-from takes over flipping policies only (--task flip)")
         file = Path(self.scenario_file or SCENARIO_FILES[self.task]).resolve()
         return dc.replace(self, scenario=self.scenario or DEFAULT_SCENARIOS[self.task],
                           scenario_file=str(file))
@@ -115,12 +124,23 @@ def run_attempt(path: str, params: CollectParams, attempt: int, keep_failures: b
     start = time.perf_counter()
     try:
         with tempfile.TemporaryDirectory(prefix="acp_drake_") as workdir:
+            if params.takeover_from is not None:
+                takeover = find_takeover(policy_scenario(scenario, params.takeover_from),
+                                         Path(workdir))
+                if takeover is None:
+                    return AttemptResult(attempt, scenario.random_seed, False,
+                                         "no_takeover: the policy did not lose the item", None,
+                                         wall_time_s=time.perf_counter() - start)
+                scenario.flip.takeover = takeover
             episode = simulate_episode(scenario, Path(workdir))
     except Exception as e:  # a crash is a failure of the teacher, recorded, not hidden
         return AttemptResult(attempt, scenario.random_seed, False,
                              f"crash: {type(e).__name__}: {str(e)[:200]}", None,
                              wall_time_s=time.perf_counter() - start)
     episode.attrs["collect"] = {"run": params.key(), "attempt": attempt}
+    if params.takeover_from is not None:
+        episode.attrs["collect"].update(takeover_from=params.takeover_from,
+                                        takeover_time_s=scenario.flip.takeover.time)
     success = bool(episode.attrs["success"])
     temp_name = None
     orphaned = os.getpid() != parent_pid and os.getppid() != parent_pid  # the parent died
@@ -207,6 +227,8 @@ def collect(params: CollectParams, out: Path, episodes: int, *, workers: int = 2
     if not 0 <= episodes <= 10000 or workers < 0:
         raise UserError("--episodes must be in [0, 10000] and --workers not negative")
     scenario = params.scenario_for(0)  # a bad scenario is the user's error, before any work
+    if params.takeover_from is not None:
+        policy_scenario(scenario, params.takeover_from)  # ... and so is a missing policy
     out = Path(out)
     root_attrs = store.create_store(out, params.task)
     key = params.key()

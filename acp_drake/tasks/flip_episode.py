@@ -13,6 +13,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.eigen_geometry import Quaternion
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import AddModel, ModelDirective
@@ -203,6 +204,17 @@ class FlipEpisode:
         return summary
 
 
+def pose_transform(pose) -> RigidTransform:
+    """[x, y, z, qw, qx, qy, qz] as a RigidTransform (the quaternion normalised)."""
+    q = np.asarray(pose[3:7], dtype=float)
+    return RigidTransform(Quaternion(q / np.linalg.norm(q)), np.asarray(pose[:3], dtype=float))
+
+
+def transform_pose(X: RigidTransform) -> list[float]:
+    """A RigidTransform as [x, y, z, qw, qx, qy, qz]."""
+    return [float(v) for v in (*X.translation(), *X.rotation().ToQuaternion().wxyz())]
+
+
 def _directives(scene: FlipScene, workdir: Path) -> list[ModelDirective]:
     sdfs = [(write_item_model(scene.item, workdir), scene.item.name),
             (write_fixture_model(scene.fixture, workdir), scene.fixture.name)]
@@ -256,14 +268,22 @@ def build_flip_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
     controller.period = arm_config.admittance.period
     arm_config.admittance = controller
     R_tool = tool_rotation(scene)
+    takeover = cfg.takeover if cfg.takeover.active() else None
+    if takeover is not None and policy is not None:
+        raise UserError("flip.takeover starts a teacher episode where a policy lost the item; "
+                        "a policy run starts from the task's own start")
+    X_WT0 = _start_pose(scene, R_tool) if takeover is None else pose_transform(
+        takeover.tool_pose)
     station = add_station(builder, scenario, extra_directives=_directives(scene, workdir),
-                          initial_tool_poses=[_start_pose(scene, R_tool)])
+                          initial_tool_poses=[X_WT0])
     plant = station.plant
     item_body = plant.GetBodyByName(ITEM_LINK, plant.GetModelInstanceByName(scene.item.name))
     fixture_body = plant.GetBodyByName(FIXTURE_LINK,
                                        plant.GetModelInstanceByName(scene.fixture.name))
-    plant.SetDefaultFloatingBaseBodyPose(item_body, scene.X_WI)
-    plant.SetDefaultFloatingBaseBodyPose(fixture_body, scene.X_WF)
+    plant.SetDefaultFloatingBaseBodyPose(
+        item_body, scene.X_WI if takeover is None else pose_transform(takeover.item_pose))
+    plant.SetDefaultFloatingBaseBodyPose(
+        fixture_body, scene.X_WF if takeover is None else pose_transform(takeover.fixture_pose))
 
     arm = station.arms[0]
     tool_model = plant.GetModelInstanceByName(tool_model_name(arm.config))
@@ -296,7 +316,8 @@ def _add_teacher(builder, scene: FlipScene, station: Station, arm, cfg, tool_bod
                     R_WI0=scene.X_WI.rotation().matrix(), p_WI0=scene.X_WI.translation(),
                     slide_first=cfg.scenario == "push_and_flip", release_deg=cfg.release_deg,
                     release_rest_time=cfg.release_rest_time, on_force=cfg.contact_on_force,
-                    tool_rotation=R_tool)
+                    tool_rotation=R_tool, lost_at=np.asarray(cfg.takeover.tool_pose[:3])
+                    if cfg.takeover.active() else None)
     hand = builder.AddNamedSystem(f"{arm.config.name}_teacher_hand", TeacherHand(
         plan, tool_body_index=int(tool_body.index()), p_BT=p_BT,
         period=arm.config.admittance.period))

@@ -16,7 +16,9 @@ turned by `release_deg`, stop dragging and keep pushing until it has rested, tur
 a degree, for that long), release (once the item has turned by `release_deg`, or after the
 hold: ease the push off, then lift the finger off), retreat and done. A pivot that loses the
 item (no contact, or no progress for a while) backs off and starts again from the approach,
-pushing harder, as a person would.
+pushing harder, as a person would. A teacher that takes over from a policy that lost the item
+(`lost_at`) starts in that back-off, and then pushes as on a first try (a harder push made the
+policy trained on such takeovers press harder everywhere: README "Item flipping").
 """
 
 from __future__ import annotations
@@ -126,7 +128,8 @@ class FlipPlan:
     def __init__(self, item: ItemSpec, style: FlipStyle, *, item_body_index: int,
                  fixture_body_index: int, R_WI0: np.ndarray, p_WI0: np.ndarray,
                  slide_first: bool, release_deg: float, on_force: float,
-                 tool_rotation: np.ndarray, release_rest_time: float = 0.0) -> None:
+                 tool_rotation: np.ndarray, release_rest_time: float = 0.0,
+                 lost_at: np.ndarray | None = None) -> None:
         self._item = item
         self._style = style
         self._geometry = FlipGeometry.of(item, style.offset)
@@ -140,6 +143,7 @@ class FlipPlan:
         self._on = on_force
         self._R_tool = np.asarray(tool_rotation, dtype=float)
         self._mu = 2.0 * item.mu * FINGER_MU / (item.mu + FINGER_MU)
+        self._lost_at = None if lost_at is None else np.asarray(lost_at, dtype=float)
 
     def _push_and_lead(self, retries: float) -> tuple[float, float]:
         """The push into the face [N] (a person pushes harder after each failed try) and the
@@ -151,6 +155,9 @@ class FlipPlan:
     def initial_state(self) -> np.ndarray:
         state = np.zeros(self.state_size)
         state[self.PHASE] = self.APPROACH
+        if self._lost_at is not None:  # taking over where a policy lost the item: back off
+            state[self.PHASE] = self.BACK_OFF
+            state[self.POINT] = self._lost_at
         return state
 
     def _free(self, motion: tuple[np.ndarray, np.ndarray]) -> HandTarget:

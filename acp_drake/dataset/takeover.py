@@ -1,0 +1,118 @@
+"""Where a flipping policy loses the item: the state from which the teacher takes over.
+
+A policy that has lost the item keeps planning a compliant push (a virtual target a few mm ahead
+of the finger) on nothing, and rides the pivot's arc over the item until the trial is stuck
+(README "Item flipping"). Demonstrations hardly hold such states: the teacher rarely loses the
+item. `collect --takeover-from POLICY` rolls the policy out on each attempt's scene, stops it
+the first time it has pushed compliantly on nothing for LOST_TIME, and records a teacher
+demonstration that starts from that state (flip.takeover): DAgger's on-policy states with the
+expert's actions, as a person would take over the handle.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses as dc
+from pathlib import Path
+
+import numpy as np
+from pydrake.common import RandomGenerator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorStatus
+from pydrake.systems.framework import DiagramBuilder, EventStatus
+
+from acp_drake.config import FlipTakeoverConfig, Scenario
+from acp_drake.errors import UserError
+from acp_drake.policy.shipped import policy_file
+from acp_drake.run import load_trained_policy
+from acp_drake.tasks.flip_episode import build_flip_episode, transform_pose
+
+WATCH_PERIOD = 0.02  # the watch reads the sensor and the plan at 50 Hz [s]
+TOUCH_N = 1.0  # the finger has touched the item once the sensor has read this much [N]
+SOFT_K = 1000.0  # a plan whose smallest stiffness is below this is a compliant push [N/m]
+LOST_N = 0.5  # ... on nothing while the sensor reads less than this [N]
+# ... for this long without a break: the policy has lost the item. The flipping ACP's stuck
+# trials did so for 1.3-3.4 s, its successes for at most 0.04 s (bench/flip_trace.py).
+LOST_TIME = 0.2
+STEP = 0.1  # the rollout's AdvanceTo steps, as `run` takes them [s]
+
+
+@dc.dataclass
+class LostContactWatch:
+    """Says when a policy has lost the item: after a first touch, compliant plans under LOST_N
+    of sensed force for LOST_TIME without a break."""
+
+    touched: bool = False
+    lost_since: float | None = None
+
+    def update(self, t: float, force_n: float, k_min: float) -> bool:
+        """Feed one sample (time [s], sensed force [N], the plan's smallest stiffness [N/m]);
+        True once the item is lost."""
+        self.touched |= force_n >= TOUCH_N
+        if not (self.touched and k_min < SOFT_K and force_n < LOST_N):
+            self.lost_since = None
+            return False
+        if self.lost_since is None:
+            self.lost_since = t
+        return t - self.lost_since >= LOST_TIME - 1e-9
+
+
+def policy_scenario(teacher: Scenario, policy: str) -> Scenario:
+    """The attempt's scenario (the same scene and seed) driven by `policy` instead."""
+    scenario = copy.deepcopy(teacher)
+    scenario.policy = policy
+    return scenario.validate()
+
+
+def find_takeover(scenario: Scenario, workdir: Path) -> FlipTakeoverConfig | None:
+    """Roll out the flipping policy of `scenario` as `run` does and return the poses where it
+    first lost the item (LostContactWatch), or None if it never did before its outcome settled
+    or its time ran out."""
+    if scenario.task != "flip":
+        raise UserError("--takeover-from takes over flipping policies only")
+    policy = load_trained_policy(policy_file(scenario.policy, "flip"), "flip")
+    builder = DiagramBuilder()
+    episode = build_flip_episode(builder, scenario, workdir, policy=policy)
+    arm = episode.station.arms[0]
+    decoder = builder.GetSubsystemByName(f"{arm.config.name}_decoder")
+    tcp = builder.GetSubsystemByName(f"{arm.config.name}_tcp_pose")
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(scenario.simulator_config, simulator)
+    watch = LostContactWatch()
+    next_look = [0.0]
+    lost = [False]
+
+    def monitor(root) -> EventStatus:
+        if episode.monitor(root):
+            return EventStatus.ReachedTermination(diagram, "the outcome is settled")
+        t = root.get_time()
+        if t >= next_look[0]:
+            next_look[0] = t + WATCH_PERIOD
+            force = arm.sensor.GetOutputPort("wrench_world").Eval(
+                arm.sensor.GetMyContextFromRoot(root))[:3]
+            k = decoder.GetOutputPort("stiffness").Eval(decoder.GetMyContextFromRoot(root))
+            k_min = float(np.linalg.eigvalsh(np.reshape(k[:9], (3, 3)))[0])
+            if watch.update(t, float(np.linalg.norm(force)), k_min):
+                lost[0] = True
+                return EventStatus.ReachedTermination(diagram, "the policy lost the item")
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(monitor)
+    context = simulator.get_mutable_context()
+    diagram.SetRandomContext(context, RandomGenerator(scenario.random_seed))
+    simulator.Initialize()
+    steps = max(1, round(scenario.simulation_duration / STEP))
+    for k in range(1, steps + 1):
+        status = simulator.AdvanceTo(scenario.simulation_duration * k / steps)
+        if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
+            break
+    if not lost[0]:
+        return None
+    plant = episode.station.plant
+    plant_context = plant.GetMyContextFromRoot(context)
+    tool = tcp.get_output_port().Eval(tcp.GetMyContextFromRoot(context))
+    return FlipTakeoverConfig(
+        time=float(context.get_time()), tool_pose=[float(v) for v in tool[:7]],
+        item_pose=transform_pose(plant.EvalBodyPoseInWorld(plant_context, episode.item_body)),
+        fixture_pose=transform_pose(plant.EvalBodyPoseInWorld(plant_context,
+                                                              episode.fixture_body)))
