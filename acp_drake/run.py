@@ -13,6 +13,7 @@ import json
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
@@ -41,6 +42,24 @@ from acp_drake.viz.compliance_markers import ComplianceMarkers
 from acp_drake.viz.rollout_plot import save_rollout_plot
 
 ROLLOUT_LOG_PERIOD = 0.01  # the stiffness plot's samples [s]
+
+
+STEP = 0.1  # AdvanceTo's pieces of an episode [s]
+
+
+def advance_in_steps(simulator: Simulator, duration: float,
+                     on_step: Callable[[], object] | None = None) -> bool:
+    """AdvanceTo `duration` in STEP-long pieces (calling `on_step` after each), as every
+    episode of `run`, `evaluate` and the takeover rollouts is taken; stop early when a monitor
+    ends the episode. True if it did."""
+    steps = max(1, round(duration / STEP))
+    for k in range(1, steps + 1):
+        status = simulator.AdvanceTo(duration * k / steps)
+        if on_step is not None:
+            on_step()
+        if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
+            return True
+    return False
 
 
 def _pose_to_transform(pose: np.ndarray) -> RigidTransform:
@@ -182,15 +201,10 @@ def _run(scenario: Scenario, workdir: Path, meshcat: Meshcat | None, realtime: b
 
     duration = scenario.simulation_duration
     wall_start = time.perf_counter()
-    steps = max(1, int(round(duration / 0.1)))
     # tqdm shows the bar on a terminal only (disable=None), never in logs.
-    with tqdm(total=steps, desc=f"simulating {scenario.task}", unit="×0.1 s",
-              disable=None if progress else True, leave=False) as bar:
-        for k in range(1, steps + 1):
-            status = simulator.AdvanceTo(duration * k / steps)
-            bar.update()
-            if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
-                break
+    with tqdm(total=max(1, round(duration / STEP)), desc=f"simulating {scenario.task}",
+              unit="×0.1 s", disable=None if progress else True, leave=False) as bar:
+        advance_in_steps(simulator, duration, on_step=bar.update)
     wall = time.perf_counter() - wall_start
     summary = summarize(scenario, station, diagram, context, wall)
     if checkpoint is not None:

@@ -24,20 +24,20 @@ from pathlib import Path
 import numpy as np
 from flip_descents import DOWN_M, UP_M, descents  # beside this script in bench/
 from pydrake.common import RandomGenerator
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorStatus
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput
 
 from acp_drake.cli import exit_on_user_error
+from acp_drake.dataset.takeover import LOST_N, SOFT_K
 from acp_drake.evaluation.runner import Trial, trial_scenario
 from acp_drake.policy.shipped import policy_file
-from acp_drake.run import load_trained_policy
+from acp_drake.run import advance_in_steps, load_trained_policy
 from acp_drake.tasks.flip_episode import build_flip_episode
 
-PERIOD, STEP = 0.02, 0.1  # the loggers' period; the simulation's steps, as `run` takes them [s]
+PERIOD = 0.02  # the loggers' period [s]
 # A plan whose smallest stiffness is below SOFT_K [N/m] is compliant (pushing); under LOST_N [N]
-# it pushes on nothing.
-SOFT_K, LOST_N = 1000.0, 0.5
+# it pushes on nothing (the thresholds of `collect --takeover-from`).
 
 
 @exit_on_user_error
@@ -84,11 +84,7 @@ def main() -> None:
         context = simulator.get_mutable_context()
         diagram.SetRandomContext(context, RandomGenerator(args.seed))
         simulator.Initialize()
-        steps = max(1, round(args.duration / STEP))
-        for k in range(1, steps + 1):
-            status = simulator.AdvanceTo(args.duration * k / steps)
-            if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
-                break
+        advance_in_steps(simulator, args.duration)
         data = {name: log.FindLog(context) for name, log in logs.items()}
         times = data["pose"].sample_times()
         rot_t, rot, *item_xyz = np.array(item_log).T

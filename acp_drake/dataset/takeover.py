@@ -17,13 +17,13 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.common import RandomGenerator
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorStatus
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 
 from acp_drake.config import FlipTakeoverConfig, Scenario
 from acp_drake.errors import UserError
 from acp_drake.policy.shipped import policy_file
-from acp_drake.run import load_trained_policy
+from acp_drake.run import advance_in_steps, load_trained_policy
 from acp_drake.tasks.flip_episode import build_flip_episode, transform_pose
 
 WATCH_PERIOD = 0.02  # the watch reads the sensor and the plan at 50 Hz [s]
@@ -33,7 +33,6 @@ LOST_N = 0.5  # ... on nothing while the sensor reads less than this [N]
 # ... for this long without a break: the policy has lost the item. The flipping ACP's stuck
 # trials did so for 1.3-3.4 s, its successes for at most 0.04 s (bench/flip_trace.py).
 LOST_TIME = 0.2
-STEP = 0.1  # the rollout's AdvanceTo steps, as `run` takes them [s]
 
 
 @dc.dataclass
@@ -101,11 +100,7 @@ def find_takeover(scenario: Scenario, workdir: Path) -> FlipTakeoverConfig | Non
     context = simulator.get_mutable_context()
     diagram.SetRandomContext(context, RandomGenerator(scenario.random_seed))
     simulator.Initialize()
-    steps = max(1, round(scenario.simulation_duration / STEP))
-    for k in range(1, steps + 1):
-        status = simulator.AdvanceTo(scenario.simulation_duration * k / steps)
-        if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
-            break
+    advance_in_steps(simulator, scenario.simulation_duration)
     if not lost[0]:
         return None
     plant = episode.station.plant
