@@ -17,8 +17,8 @@ a degree, for that long), release (once the item has turned by `release_deg`, or
 hold: ease the push off, then lift the finger off), retreat and done. A pivot that loses the
 item (no contact, or no progress for a while) backs off and starts again from the approach,
 pushing harder, as a person would. A teacher that takes over from a policy that lost the item
-(`lost_at`) starts in that back-off, and then pushes as on a first try (a harder push made the
-policy trained on such takeovers press harder everywhere: README "Item flipping").
+(`lost_at`) starts in that back-off, then pushes as on a first try (README "Item flipping": ACPs
+trained with such takeovers, with this push or a harder one, did worse than without).
 """
 
 from __future__ import annotations
