@@ -19,9 +19,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 from pydrake.common import RandomGenerator
-from pydrake.common.eigen_geometry import Quaternion
 from pydrake.geometry import Meshcat, MeshcatParams
-from pydrake.math import RigidTransform
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorStatus
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
@@ -32,6 +30,7 @@ from acp_drake.cli import UserErrorParser, exit_on_user_error, write_atomically
 from acp_drake.config import TASKS, Scenario, default_scenario_file, load_scenario
 from acp_drake.errors import UserError
 from acp_drake.policy.shipped import policy_file, repo_relative, shipped_policy_path
+from acp_drake.station.poses import pose_transform
 from acp_drake.station.station import Station, add_station
 from acp_drake.systems.compliance_decoder import ComplianceDecoder
 from acp_drake.systems.scripted_compliance_source import ScriptedComplianceSource
@@ -42,8 +41,6 @@ from acp_drake.viz.compliance_markers import ComplianceMarkers
 from acp_drake.viz.rollout_plot import save_rollout_plot
 
 ROLLOUT_LOG_PERIOD = 0.01  # the stiffness plot's samples [s]
-
-
 STEP = 0.1  # AdvanceTo's pieces of an episode [s]
 
 
@@ -60,10 +57,6 @@ def advance_in_steps(simulator: Simulator, duration: float,
         if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
             return True
     return False
-
-
-def _pose_to_transform(pose: np.ndarray) -> RigidTransform:
-    return RigidTransform(Quaternion(pose[3:7] / np.linalg.norm(pose[3:7])), pose[:3])
 
 
 def scripted_start(scenario: Scenario) -> np.ndarray:
@@ -89,7 +82,7 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None):
     def waypoint(t: float):
         return press_and_slide_waypoint(t, script, start, surface)
 
-    initial = [_pose_to_transform(waypoint(0.0)[0])] + [None] * (len(scenario.arms) - 1)
+    initial = [pose_transform(waypoint(0.0)[0])] + [None] * (len(scenario.arms) - 1)
     station = add_station(builder, scenario, initial_tool_poses=initial)
     for i, arm in enumerate(station.arms):
         name = arm.config.name

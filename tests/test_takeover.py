@@ -21,7 +21,8 @@ from acp_drake.dataset.takeover import LOST_TIME, WATCH_PERIOD, LostContactWatch
 from acp_drake.errors import UserError
 from acp_drake.policy.shipped import shipped_policy_path
 from acp_drake.run import build_teacher_diagram, run
-from acp_drake.tasks.flip_episode import draw_flip_scene, pose_transform, transform_pose
+from acp_drake.station.poses import pose_transform, transform_pose
+from acp_drake.tasks.flip_episode import draw_flip_scene
 from acp_drake.tasks.flip_teacher import FlipPlan
 
 SOFT, STIFF = 300.0, 5000.0  # a compliant and a stiff plan's smallest stiffness [N/m]
@@ -113,7 +114,7 @@ def test_a_bad_takeover_pose_is_a_users_error(field, value):
         _takeover_scenario(takeover)
 
 
-def test_a_policy_run_cannot_start_from_a_takeover(tmp_path):
+def test_a_policy_run_cannot_start_from_a_takeover():
     scenario = _takeover_scenario(_lost_above_the_item())
     scenario.policy = "acp"
     with pytest.raises(UserError, match="takeover starts a teacher episode"):

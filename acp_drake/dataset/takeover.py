@@ -24,7 +24,8 @@ from acp_drake.config import FlipTakeoverConfig, Scenario
 from acp_drake.errors import UserError
 from acp_drake.policy.shipped import policy_file
 from acp_drake.run import advance_in_steps, load_trained_policy
-from acp_drake.tasks.flip_episode import build_flip_episode, transform_pose
+from acp_drake.station.poses import transform_pose
+from acp_drake.tasks.flip_episode import build_flip_episode
 
 WATCH_PERIOD = 0.02  # the watch reads the sensor and the plan at 50 Hz [s]
 TOUCH_N = 1.0  # the finger has touched the item once the sensor has read this much [N]

@@ -13,7 +13,6 @@ import math
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import AddModel, ModelDirective
@@ -25,6 +24,7 @@ from acp_drake.errors import UserError
 from acp_drake.policy.deploy import attach_policy, policy_camera_config
 from acp_drake.station.cameras import add_wrist_cameras
 from acp_drake.station.models import TOOL_MODEL_NAMES, tool_model_name
+from acp_drake.station.poses import pose_transform
 from acp_drake.station.station import Station, add_station
 from acp_drake.systems.teacher_hand import TeacherDoneWatch, TeacherHand
 from acp_drake.tasks.flip_objects import (
@@ -202,17 +202,6 @@ class FlipEpisode:
             summary.update(teacher_force_N=self.scene.style.pivot_force,
                            teacher_speed_mps=self.scene.style.pivot_speed)
         return summary
-
-
-def pose_transform(pose) -> RigidTransform:
-    """[x, y, z, qw, qx, qy, qz] as a RigidTransform (the quaternion normalised)."""
-    q = np.asarray(pose[3:7], dtype=float)
-    return RigidTransform(Quaternion(q / np.linalg.norm(q)), np.asarray(pose[:3], dtype=float))
-
-
-def transform_pose(X: RigidTransform) -> list[float]:
-    """A RigidTransform as [x, y, z, qw, qx, qy, qz]."""
-    return [float(v) for v in (*X.translation(), *X.rotation().ToQuaternion().wxyz())]
 
 
 def _directives(scene: FlipScene, workdir: Path) -> list[ModelDirective]:

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
 from pydrake.geometry import Box, Cylinder, Meshcat, Rgba, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import Context, EventStatus, LeafSystem
 
 from acp_drake.config import MeshcatMarkersConfig
 from acp_drake.control.compliance import orthonormal_basis
+from acp_drake.station.poses import pose_transform
 
 
 class ComplianceMarkers(LeafSystem):
@@ -48,9 +48,9 @@ class ComplianceMarkers(LeafSystem):
         reference = self._reference.Eval(context)
         virtual = self._virtual.Eval(context)
         K = self._stiffness.Eval(context).reshape(3, 3)
-        X_ref = _pose_to_transform(reference)
+        X_ref = pose_transform(reference)
         mc.SetTransform(f"{p}/reference", X_ref, t)
-        mc.SetTransform(f"{p}/virtual_target", _pose_to_transform(virtual), t)
+        mc.SetTransform(f"{p}/virtual_target", pose_transform(virtual), t)
         d = virtual[:3] - reference[:3]
         length = float(np.linalg.norm(d))
         S = orthonormal_basis(d)  # first column along d
@@ -66,8 +66,3 @@ class ComplianceMarkers(LeafSystem):
                         RigidTransform(RotationMatrix(eigenvectors), reference[:3]), t)
         mc.SetProperty(f"{p}/ellipsoid/unit", "scale", radii.tolist(), t)
         return EventStatus.Succeeded()
-
-
-def _pose_to_transform(pose: np.ndarray) -> RigidTransform:
-    q = np.asarray(pose[3:7], dtype=float)
-    return RigidTransform(Quaternion(q / np.linalg.norm(q)), pose[:3])
