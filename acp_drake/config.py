@@ -281,6 +281,9 @@ class FlipTaskConfig:
         [0.55, 0.12, 0.35], [0.66, -0.1, -0.3]])
     push_gap: float = 0.05  # push_and_flip: the item starts this far from the wall [m]
     success_deg: float = 70.0
+    # An item turned past this at the end has gone over onto its other face instead of standing
+    # against the fixture: the trial fails as "overturned" (standing items end at 78-115).
+    overturn_deg: float = 150.0
     stuck_time: float = 3.0  # no rotation progress for this long while pivoting: stuck [s]
     tool_force_limit: float = 30.0
     # The teacher (drawn per episode): the push into the far face towards the pivot [N], the
@@ -412,6 +415,9 @@ class Scenario:
         if not 0.0 <= self.flip.release_rest_time < math.inf:
             raise UserError(f"flip.release_rest_time must be finite and not negative, got "
                             f"{self.flip.release_rest_time}")
+        if not 0.0 < self.flip.success_deg < self.flip.overturn_deg <= 180.0:
+            raise UserError(f"flip needs 0 < success_deg < overturn_deg <= 180 degrees, got "
+                            f"{self.flip.success_deg} and {self.flip.overturn_deg}")
         _validate_takeover(self.flip.takeover)
         for name in ("press_force", "k_press", "k_high"):
             if getattr(self.script, name) <= 0:

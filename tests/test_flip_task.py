@@ -8,10 +8,13 @@ import sys
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.analysis import Simulator
 
-from acp_drake.config import DIAGRAMS_DIR, REPO_ROOT, load_scenario
+from acp_drake.config import DIAGRAMS_DIR, REPO_ROOT, FlipTakeoverConfig, load_scenario
 from acp_drake.errors import UserError
-from acp_drake.run import run
+from acp_drake.run import build_teacher_diagram, run
+from acp_drake.station.poses import transform_pose
 from acp_drake.tasks.flip_episode import draw_flip_scene
 from acp_drake.tasks.flip_objects import LIGHT_FIXTURE, TRAIN_ITEMS, UNSEEN_ITEMS
 
@@ -91,3 +94,35 @@ def test_a_teacher_cut_off_before_it_lets_go_is_unfinished_when_it_must_finish()
     summary = run(scenario=scenario, progress=False)
     assert summary["rotation_deg"] > 70.0, summary  # turned: a success by the rotation alone
     assert summary["failure"] == "unfinished" and not summary["success"], summary
+
+
+def test_an_item_over_on_its_other_face_is_overturned_not_flipped(tmp_path):
+    """Turned 180° (as a tumbling item may end), the item lies on its top face: no success."""
+    box = "{name: my_box, kind: box, dimensions: [0.09, 0.05, 0.03], mass: 0.1, mu: 0.6}"
+    scenario = load_scenario(filename=DIAGRAMS_DIR / "flip.yaml", scenario_text=(
+        "{policy: teacher, random_seed: 3, simulation_duration: 0.3, "
+        f"flip: {{items: [{box}], camera: {{enabled: false}}}}}}"))
+    scene = draw_flip_scene(scenario, np.random.default_rng(3))
+    half = RigidTransform([0.0, 0.0, 0.015])  # the box's middle, above its origin on the table
+    over = scene.X_WI @ half @ RigidTransform(RotationMatrix.MakeXRotation(np.pi)) @ half.inverse()
+    finger = RigidTransform(RotationMatrix(np.diag([1.0, -1.0, -1.0])),
+                            scene.X_WI.translation() + [0.0, 0.0, 0.08])
+    outcomes = {}
+    for name, X_WI in (("over", over), ("lying", scene.X_WI)):
+        scenario.flip.takeover = FlipTakeoverConfig(
+            time=1.0, tool_pose=transform_pose(finger), item_pose=transform_pose(X_WI),
+            fixture_pose=transform_pose(scene.X_WF))
+        diagram, episode = build_teacher_diagram(scenario.validate(), tmp_path / name)
+        simulator = Simulator(diagram)
+        simulator.AdvanceTo(0.3)
+        outcomes[name] = episode.summarize(simulator.get_context())
+    assert outcomes["over"]["rotation_deg"] > 175.0
+    assert not outcomes["over"]["success"] and outcomes["over"]["failure"] == "overturned"
+    assert outcomes["lying"]["rotation_deg"] < 2.0 and outcomes["lying"]["failure"] != "overturned"
+
+
+@pytest.mark.parametrize("angles", ["{success_deg: 150}", "{overturn_deg: 181}"])
+def test_success_and_overturn_angles_must_be_in_order(angles):
+    with pytest.raises(UserError, match="success_deg < overturn_deg"):
+        load_scenario(filename=DIAGRAMS_DIR / "flip.yaml",
+                      scenario_text=f"{{flip: {angles}}}").validate()

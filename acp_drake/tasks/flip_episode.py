@@ -141,8 +141,14 @@ class FlipEpisode:
         self._next_check = t + MONITOR_PERIOD
         self._update(root)
         if self.outcome is not None:
-            return self.outcome.finished(root, self.rotation_deg > self.scenario.flip.success_deg)
+            return self.outcome.finished(root, self.stands())
         return self.done is not None and self.done.finished(root)
+
+    def stands(self) -> bool:
+        """Whether the item stands flipped now: turned past success_deg, not over onto its
+        other face (overturn_deg)."""
+        cfg = self.scenario.flip
+        return cfg.success_deg < self.rotation_deg < cfg.overturn_deg
 
     def _update(self, root: Context) -> None:
         plant = self.station.plant
@@ -155,10 +161,11 @@ class FlipEpisode:
             self.last_progress_time = root.get_time()
 
     def summarize(self, root: Context) -> dict:
-        """The flipping metrics and the success rule (rotation above success_deg at the end).
+        """The flipping metrics and the success rule (the item stands flipped at the end).
 
         failure: None, "force_limit" (the protective stop), "fixture_lost" (the fixture was
-        pushed off by more than FIXTURE_LOST_M), "dropped" (the item had turned past
+        pushed off by more than FIXTURE_LOST_M), "overturned" (turned past overturn_deg, over
+        onto its other face), "dropped" (the item had turned past
         DROP_PEAK_DEG and fell back), "stuck" (no progress for `stuck_time` at the end),
         "timeout" (still turning when the episode ended) or, with `teacher_must_finish`,
         "unfinished" (turned, but the teacher had not let go when the episode ended)."""
@@ -171,12 +178,14 @@ class FlipEpisode:
         arm = self.station.arms[0]
         tripped = bool(arm.admittance.GetOutputPort("force_violation").Eval(
             arm.admittance.GetMyContextFromRoot(root))[0])
-        success = self.rotation_deg > cfg.success_deg
+        success = self.stands()
         failure = None
         if tripped:
             failure = "force_limit"
         elif moved > FIXTURE_LOST_M:
             failure = "fixture_lost"
+        elif self.rotation_deg >= cfg.overturn_deg:
+            failure = "overturned"
         elif not success:
             if (self.max_rotation_deg > DROP_PEAK_DEG
                     and self.rotation_deg < self.max_rotation_deg - DROP_FALL_DEG):
