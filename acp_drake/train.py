@@ -145,6 +145,24 @@ def _check_resumable(record: dict, config: PolicyConfig, info: dict) -> None:
         raise UserError("--resume: the configuration differs from the checkpoint's")
 
 
+def warn_of_stray_episodes(train_set, shown: int = 5) -> list[str]:
+    """Warn (stderr) of training episodes that alone widen an action or pose range that the
+    min-max normaliser maps to [-1, 1] (normalizer.stray_episodes); returns the lines."""
+    from acp_drake.policy.normalizer import WIDENING_FACTOR, stray_episodes
+
+    found = stray_episodes(train_set.config, train_set.actions, train_set.pose_features,
+                           train_set.sample_episodes())
+    lines = [f"warning: {train_set.episodes[e].name} alone widens the {key} range of column "
+             f"{col} {ratio:.1f} times (more than {WIDENING_FACTOR}): the normaliser leaves the "
+             f"other episodes that much less of [-1, 1]; check that episode"
+             for key, e, col, ratio in found]
+    for line in lines[:shown]:
+        print(line, file=sys.stderr)
+    if len(lines) > shown:
+        print(f"warning: and {len(lines) - shown} more such columns", file=sys.stderr)
+    return lines
+
+
 def train(args) -> Path:
     """Run the training described by `args`; returns the final checkpoint's path."""
     from diffusers.optimization import get_scheduler
@@ -182,6 +200,8 @@ def train(args) -> Path:
     if len(train_set) == 0:
         raise UserError(f"{args.data}: the training episodes hold no samples")
 
+    if rank == 0:
+        warn_of_stray_episodes(train_set)
     policy = ACPPolicy(config)
     policy.normalizer.fit(train_set.actions, train_set.pose_features,
                           train_set.force_samples(MAX_FORCE_FIT_SAMPLES, tc.seed))

@@ -30,7 +30,7 @@ from acp_drake.policy.model.fusion import TokenFusion
 from acp_drake.policy.model.image_encoder import ImageEncoder, crop_images
 from acp_drake.policy.model.resnet import ResNet18GN
 from acp_drake.policy.model.small_cnn import SmallCNN
-from acp_drake.policy.normalizer import Normalizer
+from acp_drake.policy.normalizer import Normalizer, widened_ranges
 from tests.policy_data import random_obs, tiny_config
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -249,6 +249,20 @@ def test_normalizer_maps_to_unit_range_and_leaves_rotations():
     assert np.allclose(f.std(axis=(0, 2)), 1, atol=1e-3)
     flat = Normalizer(config).fit(np.ones_like(action), pose)  # constant: centred, not blown up
     assert torch.allclose(flat.action_scale, torch.ones_like(flat.action_scale))
+
+
+def test_one_episode_that_alone_widens_a_range_is_found():
+    rng = np.random.default_rng(0)
+    groups = np.repeat(np.arange(6), 40)
+    values = rng.uniform(-0.01, 0.01, size=(240, 3))  # six episodes within 2 cm
+    identity = np.array([False, False, True])
+    assert widened_ranges(values, groups, identity) == []
+    values[groups == 4, 1] += np.linspace(0.0, 0.1, 40)  # episode 4 sweeps 10 cm
+    values[groups == 2, 2] += 5.0  # an identity column (a rotation entry) is not checked
+    found = widened_ranges(values, groups, identity)
+    assert [(g, col) for g, col, _ in found] == [(4, 1)] and found[0][2] > 4.0
+    values[groups == 5, 0] -= 0.005  # a quarter further than the others: within the factor
+    assert [(g, col) for g, col, _ in widened_ranges(values, groups, identity)] == [(4, 1)]
 
 
 def test_config_presets_and_validation():

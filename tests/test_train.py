@@ -19,7 +19,7 @@ from acp_drake.policy.actions import VIRTUAL_TARGET_ENCODINGS, absolute_pose, de
 from acp_drake.policy.checkpoint import load_checkpoint, load_policy, save_checkpoint
 from acp_drake.policy.dataset import fingerprint, load_dataset, open_store, store_layout
 from acp_drake.policy.features import model_inputs
-from acp_drake.train import build_config, main
+from acp_drake.train import build_config, main, warn_of_stray_episodes
 from tests.policy_data import TINY_CONFIG, make_store, random_obs, tiny_config
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -310,3 +310,21 @@ def test_episodes_recorded_with_another_camera_are_refused(tmp_path):
     zarr.open_group(str(store), mode="r+")["episode_0001"].attrs["camera_mount"] = moved
     with pytest.raises(UserError, match="episode_0001 was recorded with camera mount"):
         load_dataset(store, config, seed=0)
+
+
+def test_training_warns_of_an_episode_that_alone_widens_the_normaliser(capsys):
+    config = tiny_config("acp")
+    rng = np.random.default_rng(1)
+    n, h, d = 60, config.horizon, config.action_dim
+    actions = rng.uniform(-0.01, 0.01, size=(n, h, d)).astype(np.float32)
+    poses = rng.uniform(-0.01, 0.01, size=(n, 36)).astype(np.float32)
+    episode = np.repeat(np.arange(6), 10)
+    data = SimpleNamespace(config=config, actions=actions, pose_features=poses,
+                           sample_episodes=lambda: episode,
+                           episodes=[SimpleNamespace(name=f"episode_{i:04d}") for i in range(6)])
+    assert warn_of_stray_episodes(data) == [] and capsys.readouterr().err == ""
+    actions[episode == 3, :, 0] += 0.5  # the hand of episode 3 runs half a metre away
+    lines = warn_of_stray_episodes(data)
+    err = capsys.readouterr().err
+    assert lines and all("episode_0003" in line and "action range of column 0" in line
+                         for line in lines) and err.splitlines() == lines

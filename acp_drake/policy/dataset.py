@@ -256,6 +256,10 @@ class ACPDataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self._index)
 
+    def sample_episodes(self) -> NDArray[np.int64]:
+        """(n,) the index into `episodes` of each sample."""
+        return self._index[:, 0]
+
     def sample_origin(self, i: int) -> tuple[int, float]:
         """(episode index, time [s]) of sample i: the observation its actions are planned from."""
         e, tick = self._index[i]

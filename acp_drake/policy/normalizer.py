@@ -19,6 +19,10 @@ from acp_drake.policy.features import force_input_shape
 
 RANGE_EPS = 1e-4  # a dimension that varies less than this is only centred
 STD_EPS = 1e-3
+# One episode that alone widens a range by more than this is reported before training: a single
+# stray demonstration (an item tumbling away, the hand chasing it across the table) once
+# squeezed every other episode's poses into a quarter of [-1, 1] and ruined a policy.
+WIDENING_FACTOR = 1.5
 
 
 def _stat_shape(config: PolicyConfig) -> tuple[int, ...]:
@@ -39,6 +43,42 @@ def minmax(values: NDArray, identity: NDArray[np.bool_]) -> tuple[NDArray, NDArr
     scale = np.where(flat, 1.0, 2.0 / np.where(flat, 1.0, span))
     offset = np.where(flat, -0.5 * (lo + hi), -1.0 - lo * scale)
     return np.where(identity, 1.0, scale), np.where(identity, 0.0, offset)
+
+
+def widened_ranges(values: NDArray, groups: NDArray, identity: NDArray[np.bool_],
+                   factor: float = WIDENING_FACTOR) -> list[tuple[int, int, float]]:
+    """(group, column, ratio) wherever one group of rows (an episode) alone makes a column's
+    min-max range more than `factor` times what the other groups span: min-max normalisation
+    then leaves the others that much less of [-1, 1]. values (N, D), groups (N,) of ints."""
+    ids = np.unique(groups)
+    if len(ids) < 3:
+        return []
+    lo = np.stack([values[groups == g].min(axis=0) for g in ids])  # (G, D)
+    hi = np.stack([values[groups == g].max(axis=0) for g in ids])
+    found = []
+    for d in np.flatnonzero(~identity):
+        lo_order, hi_order = np.argsort(lo[:, d]), np.argsort(hi[:, d])
+        span = hi[hi_order[-1], d] - lo[lo_order[0], d]
+        for g in {int(lo_order[0]), int(hi_order[-1])}:
+            rest_lo = lo[lo_order[1], d] if lo_order[0] == g else lo[lo_order[0], d]
+            rest_hi = hi[hi_order[-2], d] if hi_order[-1] == g else hi[hi_order[-1], d]
+            rest = max(rest_hi - rest_lo, RANGE_EPS)
+            if span > factor * rest:
+                found.append((int(ids[g]), int(d), float(span / rest)))
+    return sorted(found)
+
+
+def stray_episodes(config: PolicyConfig, action: NDArray, pose: NDArray,
+                   episode: NDArray) -> list[tuple[str, int, int, float]]:
+    """(key, episode, column, ratio) of the episodes that alone widen an action or pose
+    column's range (widened_ranges): action (N, H, D), pose (N, P), episode (N,) per sample."""
+    h, d = action.shape[1:]
+    checks = (("action", action.reshape(-1, d), np.repeat(episode, h),
+               action_rotation_mask(config.n_arms, config.action_dim_per_arm)),
+              ("pose", pose, episode, pose_features_rotation_mask(
+                  config.n_arms, config.n_obs_poses, config.absolute_pose_obs)))
+    return [(key, g, col, ratio) for key, values, groups, identity in checks
+            for g, col, ratio in widened_ranges(values, groups, identity)]
 
 
 class Normalizer(nn.Module):
