@@ -21,7 +21,7 @@ RANGE_EPS = 1e-4  # a dimension that varies less than this is only centred
 STD_EPS = 1e-3
 # One episode that alone widens a range by more than this is reported before training: a single
 # stray demonstration (an item tumbling away, the hand chasing it across the table) once
-# squeezed every other episode's poses into a quarter of [-1, 1] and ruined a policy.
+# squeezed every other episode's positions into a third to a fifth of [-1, 1] and ruined a policy.
 WIDENING_FACTOR = 1.5
 
 
