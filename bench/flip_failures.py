@@ -5,7 +5,7 @@
 Per variant: the successes per item kind (box, cylinder, prism) out of its trials, the drops
 per kind and how many of them had turned past `--past` degrees before falling back
 (`max_rotation_deg`), and the stuck trials that never touched the item (peak force below
-1 N).
+1 N). Then the mean peak force per scenario (how hard each variant presses).
 """
 
 from __future__ import annotations
@@ -46,6 +46,13 @@ def main() -> None:
         flipped = "  ".join(f"{f'{won[k]} / {n[k]}':>16s}" for k in ITEM_KINDS)
         dropped = ", ".join(f"{k} {drops[k]} ({past[k]})" for k in ITEM_KINDS)
         print(f"{name:10s} {flipped}  {dropped:40s}  {untouched}")
+    scenarios = list(dict.fromkeys(t["scenario"] for t in trials))
+    print(f"\nmean peak force [N]\n{'variant':10s} " + "  ".join(f"{s:>16s}" for s in scenarios))
+    for name in dict.fromkeys(t["policy_name"] for t in trials):
+        peaks = [[t["peak_force_N"] for t in trials
+                  if t["policy_name"] == name and t["scenario"] == s] for s in scenarios]
+        print(f"{name:10s} " + "  ".join(f"{sum(p) / len(p):16.1f}" if p else f"{'-':>16s}"
+                                         for p in peaks))
 
 
 if __name__ == "__main__":
