@@ -11,7 +11,9 @@ push; one on it holds still) and the stiffness's largest and smallest eigenvalue
 many times the finger came down on the item (bench/flip_descents.py's count, on the 50 Hz log);
 how many samples of that log had a compliant plan (smallest stiffness below 1000 N/m), how many
 of those sensed under 0.5 N (a push on nothing) and how far their virtual target lay from the
-finger; and the trial's success, failure and rotations, as its results-file entry has them.
+finger; how many plans reached DDIM's clip (a normalised action position at -1 or 1: a motion
+the normaliser's range allows no further, see `action_position_halfspan`), per column; and the
+trial's success, failure and rotations, as its results-file entry has them.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from pydrake.systems.primitives import LogVectorOutput
 from acp_drake.cli import exit_on_user_error
 from acp_drake.dataset.takeover import LOST_N, SOFT_K
 from acp_drake.evaluation.runner import Trial, trial_scenario
+from acp_drake.policy.actions import action_position_mask
 from acp_drake.policy.shipped import policy_file
 from acp_drake.run import advance_in_steps, load_trained_policy
 from acp_drake.tasks.flip_episode import build_flip_episode
@@ -38,6 +41,7 @@ from acp_drake.tasks.flip_episode import build_flip_episode
 PERIOD = 0.02  # the loggers' period [s]
 # A plan whose smallest stiffness is below SOFT_K [N/m] is compliant (pushing); under LOST_N [N]
 # it pushes on nothing (the thresholds of `collect --takeover-from`).
+CLIP_AT = 0.999  # a normalised action this close to +-1 is at DDIM's clip_sample bound
 
 
 @exit_on_user_error
@@ -51,6 +55,7 @@ def main() -> None:
     args = parser.parse_args()
     path = policy_file(args.policy, "flip")
     policy = load_trained_policy(path, "flip")
+    clipped = record_clipped_plans(policy)
     scenario = trial_scenario(Trial("flip", args.policy, str(path), args.scenario, args.seed,
                                     args.duration))
     with tempfile.TemporaryDirectory() as workdir:
@@ -117,9 +122,31 @@ def main() -> None:
                   f"finger (median)")
         else:
             print(f"compliant: none of {len(soft)} samples below {SOFT_K:.0f} N/m")
+        columns = np.flatnonzero(action_position_mask(
+            1, policy.config.action_dim_per_arm, policy.config.virtual_target_encoding))
+        at_clip = np.array(clipped)[:, columns] if clipped else np.zeros((0, len(columns)))
+        print(f"at the clip: {at_clip.any(axis=1).sum()} of {len(at_clip)} plans had an action "
+              f"position at -1 or 1; per position column "
+              f"{dict(zip(columns.tolist(), at_clip.sum(axis=0).tolist(), strict=True))}")
         summary = episode.summarize(context)
         print(json.dumps({k: summary.get(k) for k in ("success", "failure", "rotation_deg",
                                                       "max_rotation_deg")}))
+
+
+def record_clipped_plans(policy) -> list[np.ndarray]:
+    """Wrap `policy.sample` so that each plan appends which action columns reached DDIM's clip
+    (|normalised| >= CLIP_AT at any waypoint); returns that list."""
+    clipped: list[np.ndarray] = []
+    sample = policy.sample
+
+    def recording_sample(*args, **kwargs):
+        actions = sample(*args, **kwargs)
+        normalised = policy.normalizer.normalize("action", actions)
+        clipped.append((normalised.abs() >= CLIP_AT).flatten(0, 1).any(dim=0).cpu().numpy())
+        return actions
+
+    policy.sample = recording_sample
+    return clipped
 
 
 if __name__ == "__main__":

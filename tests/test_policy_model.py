@@ -13,6 +13,7 @@ from acp_drake.control.rotations import quat_normalize, quat_to_matrix
 from acp_drake.errors import UserError
 from acp_drake.policy.actions import (
     VIRTUAL_TARGET_ENCODINGS,
+    action_position_mask,
     decode_actions,
     encode_actions,
     pose_features,
@@ -251,6 +252,40 @@ def test_normalizer_maps_to_unit_range_and_leaves_rotations():
     assert torch.allclose(flat.action_scale, torch.ones_like(flat.action_scale))
 
 
+def test_action_position_halfspan_widens_only_narrow_position_columns():
+    """With a least half-width the actions' position columns (reference, and the virtual
+    target encoded "observed") map at least +-halfspan around their mid-range to [-1, 1], so
+    DDIM's clip to [-1, 1] still allows motion beyond the demonstrations'; wider columns, k and
+    the rotations are as plain min-max leaves them."""
+    config = dc.replace(tiny_config("acp", "flip"), action_position_halfspan=0.1)
+    rng = np.random.default_rng(4)
+    action = rng.uniform(-0.005, 0.005, size=(40, config.horizon, config.action_dim))
+    action[..., 0] = rng.uniform(0.2, 0.6, size=action.shape[:2])  # x spans 40 cm
+    action[..., 18] = rng.uniform(200.0, 5000.0, size=action.shape[:2])  # k
+    pose = rng.normal(size=(40, 36))
+    plain = Normalizer(tiny_config("acp", "flip")).fit(action, pose)
+    wide = Normalizer(config).fit(action, pose)
+    a = wide.normalize("action", torch.tensor(action, dtype=torch.float32)).numpy()
+    narrow = [1, 2, 9, 10, 11]
+    mid = 0.5 * (action.min(axis=(0, 1)) + action.max(axis=(0, 1)))
+    assert np.allclose(wide.action_scale[narrow].numpy(), 1.0 / 0.1)  # +-0.1 m -> +-1
+    edge = torch.tensor(mid[narrow] + 0.1, dtype=torch.float32)
+    assert np.allclose((edge * wide.action_scale[narrow] + wide.action_offset[narrow]).numpy(),
+                       1.0, atol=1e-4)
+    assert np.abs(a[..., narrow]).max() < 0.06  # the +-5 mm of the demonstrations
+    same = [0, 18] + list(range(3, 9)) + list(range(12, 18))
+    assert torch.allclose(wide.action_scale[same], plain.action_scale[same])
+    assert torch.allclose(wide.action_offset[same], plain.action_offset[same])
+    assert torch.equal(wide.pose_scale, plain.pose_scale)
+    offset = dc.replace(config, virtual_target_encoding="offset")  # an offset spans mm
+    assert action_position_mask(1, 19, "offset").tolist() == [True] * 3 + [False] * 16
+    assert np.flatnonzero(action_position_mask(2, 9)).tolist() == [0, 1, 2, 9, 10, 11]
+    assert torch.equal(Normalizer(offset).fit(action, pose).action_scale[9:12],
+                       plain.action_scale[9:12])
+    with pytest.raises(UserError, match="action_position_halfspan"):
+        dc.replace(config, action_position_halfspan=-0.1).validate()
+
+
 def test_one_episode_that_alone_widens_a_range_is_found():
     rng = np.random.default_rng(0)
     groups = np.repeat(np.arange(6), 40)
@@ -263,6 +298,8 @@ def test_one_episode_that_alone_widens_a_range_is_found():
     assert [(g, col) for g, col, _ in found] == [(4, 1)] and found[0][2] > 4.0
     values[groups == 5, 0] -= 0.005  # a quarter further than the others: within the factor
     assert [(g, col) for g, col, _ in widened_ranges(values, groups, identity)] == [(4, 1)]
+    # a least width as wide as the sweep leaves the others their share of [-1, 1]
+    assert widened_ranges(values, groups, identity, min_span=np.array([0.0, 0.2, 0.0])) == []
 
 
 def test_config_presets_and_validation():

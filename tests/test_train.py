@@ -328,3 +328,6 @@ def test_training_warns_of_an_episode_that_alone_widens_the_normaliser(capsys):
     err = capsys.readouterr().err
     assert lines and all("episode_0003" in line and "action range of column 0" in line
                          for line in lines) and err.splitlines() == lines
+    # a least half-width of the position ranges as wide as that run: no episode sets the range
+    data.config = tiny_config("acp", action_position_halfspan=0.3)
+    assert warn_of_stray_episodes(data) == [] and capsys.readouterr().err == ""

@@ -40,6 +40,7 @@ from acp_drake.control.rotations import (
 __all__ = [
     "VIRTUAL_TARGET_ENCODINGS",
     "absolute_pose",
+    "action_position_mask",
     "action_rotation_mask",
     "decode_actions",
     "encode_actions",
@@ -187,6 +188,18 @@ def action_rotation_mask(n_arms: int, per_arm: int) -> NDArray[np.bool_]:
     arm[3:9] = True
     if per_arm == 19:
         arm[12:18] = True
+    return np.tile(arm, n_arms)
+
+
+def action_position_mask(n_arms: int, per_arm: int,
+                         virtual_target_encoding: str = "observed") -> NDArray[np.bool_]:
+    """True for the action entries that are positions relative to the observed pose [m]: the
+    reference's, and the virtual target's where it is encoded "observed" (its "offset" spans
+    millimetres and its "force" is in newtons)."""
+    arm = np.zeros(per_arm, dtype=bool)
+    arm[0:3] = True
+    if per_arm == 19 and virtual_target_encoding == "observed":
+        arm[9:12] = True
     return np.tile(arm, n_arms)
 
 

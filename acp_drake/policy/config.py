@@ -151,6 +151,13 @@ class PolicyConfig:
     # waypoint's reference pose) or "force" (the spring force k (vt - ref) in the reference
     # frame). Checkpoints saved before this field existed are "observed".
     virtual_target_encoding: str = "observed"
+    # Least half-width [m] of the range that the normaliser maps to [-1, 1] for each position
+    # column of the actions (acp_drake.policy.actions.action_position_mask), centred on the
+    # demonstrations' mid-range. DDIM clips its estimate of the clean actions to [-1, 1], so a
+    # range no wider than the demonstrations' forbids any motion beyond theirs (a sideways
+    # slip the teacher never made). 0, the paper's min-max and the default, keeps the
+    # demonstrations' range. Checkpoints saved before this field existed are 0.
+    action_position_halfspan: float = 0.0
     # Weight of an auxiliary loss, in training only, that regresses from camera 0's newest
     # frame token how far the first arm's first contact lies above it (acp_drake.policy.
     # contact_height; an experiment, README "Vase wiping"). 0, the paper's and the default,
@@ -252,6 +259,7 @@ class PolicyConfig:
             (0 < self.num_inference_steps <= self.num_train_timesteps,
              "num_inference_steps must be in [1, num_train_timesteps]"),
             (self.contact_height_weight >= 0.0, "contact_height_weight must be >= 0"),
+            (self.action_position_halfspan >= 0.0, "action_position_halfspan must be >= 0"),
             (self.contact_height_weight == 0.0 or self.n_cameras > 0,
              "contact_height_weight needs a camera"),
             (0.0 <= self.train.val_fraction < 1.0, "train.val_fraction must be in [0, 1)"),

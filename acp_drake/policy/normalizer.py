@@ -1,9 +1,10 @@
 """Affine normalisation of the actions, pose features and force inputs, fitted on the dataset.
 
 Actions and poses: min-max to [-1, 1] per dimension (REFERENCE.md section 4), except the 6-D
-rotation entries, which already lie in [-1, 1] and are left as they are. Force: per channel
-(and per spectrogram frequency bin) mean and standard deviation. The parameters are buffers, so
-they travel in the policy's state dict.
+rotation entries, which already lie in [-1, 1] and are left as they are; the actions' position
+columns can be given a least half-width (`PolicyConfig.action_position_halfspan`). Force: per
+channel (and per spectrogram frequency bin) mean and standard deviation. The parameters are
+buffers, so they travel in the policy's state dict.
 """
 
 from __future__ import annotations
@@ -13,7 +14,11 @@ import torch
 from numpy.typing import NDArray
 from torch import nn
 
-from acp_drake.policy.actions import action_rotation_mask, pose_features_rotation_mask
+from acp_drake.policy.actions import (
+    action_position_mask,
+    action_rotation_mask,
+    pose_features_rotation_mask,
+)
 from acp_drake.policy.config import PolicyConfig
 from acp_drake.policy.features import force_input_shape
 
@@ -35,9 +40,15 @@ def _stat_shape(config: PolicyConfig) -> tuple[int, ...]:
     return (config.n_arms,)
 
 
-def minmax(values: NDArray, identity: NDArray[np.bool_]) -> tuple[NDArray, NDArray]:
-    """(scale, offset) mapping each column of values (N, D) to [-1, 1]; identity columns kept."""
+def minmax(values: NDArray, identity: NDArray[np.bool_],
+           min_span: NDArray | None = None) -> tuple[NDArray, NDArray]:
+    """(scale, offset) mapping each column of values (N, D) to [-1, 1]; identity columns kept.
+    A column whose range is narrower than its `min_span` (D,) gets that width instead, centred
+    on the range's middle."""
     lo, hi = values.min(axis=0), values.max(axis=0)
+    if min_span is not None:
+        widen = 0.5 * np.maximum(min_span - (hi - lo), 0.0)
+        lo, hi = lo - widen, hi + widen
     span = hi - lo
     flat = span < RANGE_EPS
     scale = np.where(flat, 1.0, 2.0 / np.where(flat, 1.0, span))
@@ -46,23 +57,26 @@ def minmax(values: NDArray, identity: NDArray[np.bool_]) -> tuple[NDArray, NDArr
 
 
 def widened_ranges(values: NDArray, groups: NDArray, identity: NDArray[np.bool_],
-                   factor: float = WIDENING_FACTOR) -> list[tuple[int, int, float]]:
+                   factor: float = WIDENING_FACTOR,
+                   min_span: NDArray | None = None) -> list[tuple[int, int, float]]:
     """(group, column, ratio) wherever one group of rows (an episode) alone makes a column's
     min-max range more than `factor` times what the other groups span: min-max normalisation
-    then leaves the others that much less of [-1, 1]. values (N, D), groups (N,) of ints."""
+    then leaves the others that much less of [-1, 1]. values (N, D), groups (N,) of ints;
+    ranges narrower than `min_span` (D,), as `minmax` widens them, count as that wide."""
     ids = np.unique(groups)
     if len(ids) < 3:
         return []
     lo = np.stack([values[groups == g].min(axis=0) for g in ids])  # (G, D)
     hi = np.stack([values[groups == g].max(axis=0) for g in ids])
+    least = np.zeros(values.shape[1]) if min_span is None else np.asarray(min_span, float)
     found = []
     for d in np.flatnonzero(~identity):
         lo_order, hi_order = np.argsort(lo[:, d]), np.argsort(hi[:, d])
-        span = hi[hi_order[-1], d] - lo[lo_order[0], d]
+        span = max(hi[hi_order[-1], d] - lo[lo_order[0], d], least[d])
         for g in {int(lo_order[0]), int(hi_order[-1])}:
             rest_lo = lo[lo_order[1], d] if lo_order[0] == g else lo[lo_order[0], d]
             rest_hi = hi[hi_order[-2], d] if hi_order[-1] == g else hi[hi_order[-1], d]
-            rest = max(rest_hi - rest_lo, RANGE_EPS)
+            rest = max(rest_hi - rest_lo, least[d], RANGE_EPS)
             if span > factor * rest:
                 found.append((int(ids[g]), int(d), float(span / rest)))
     return sorted(found)
@@ -74,11 +88,20 @@ def stray_episodes(config: PolicyConfig, action: NDArray, pose: NDArray,
     column's range (widened_ranges): action (N, H, D), pose (N, P), episode (N,) per sample."""
     h, d = action.shape[1:]
     checks = (("action", action.reshape(-1, d), np.repeat(episode, h),
-               action_rotation_mask(config.n_arms, config.action_dim_per_arm)),
+               action_rotation_mask(config.n_arms, config.action_dim_per_arm),
+               action_min_span(config)),
               ("pose", pose, episode, pose_features_rotation_mask(
-                  config.n_arms, config.n_obs_poses, config.absolute_pose_obs)))
-    return [(key, g, col, ratio) for key, values, groups, identity in checks
-            for g, col, ratio in widened_ranges(values, groups, identity)]
+                  config.n_arms, config.n_obs_poses, config.absolute_pose_obs), None))
+    return [(key, g, col, ratio) for key, values, groups, identity, least in checks
+            for g, col, ratio in widened_ranges(values, groups, identity, min_span=least)]
+
+
+def action_min_span(config: PolicyConfig) -> NDArray:
+    """Least width (action_dim,) of each action column's normalised range: twice
+    `action_position_halfspan` for the position columns, 0 elsewhere."""
+    mask = action_position_mask(config.n_arms, config.action_dim_per_arm,
+                                config.virtual_target_encoding)
+    return np.where(mask, 2.0 * config.action_position_halfspan, 0.0)
 
 
 class Normalizer(nn.Module):
@@ -99,7 +122,8 @@ class Normalizer(nn.Module):
         """Fit on training samples: action (N, H, D), pose (N, P), force (N, arms, ...)."""
         cfg = self._config
         a_scale, a_offset = minmax(action.reshape(-1, action.shape[-1]),
-                                   action_rotation_mask(cfg.n_arms, cfg.action_dim_per_arm))
+                                   action_rotation_mask(cfg.n_arms, cfg.action_dim_per_arm),
+                                   action_min_span(cfg))
         p_scale, p_offset = minmax(pose, pose_features_rotation_mask(
             cfg.n_arms, cfg.n_obs_poses, cfg.absolute_pose_obs))
         self._set("action", a_scale, a_offset)
