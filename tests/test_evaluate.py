@@ -359,6 +359,7 @@ def test_a_resume_on_another_machine_keeps_the_trials_and_says_so(flip_checkpoin
 def test_machine_records_compare_by_cpu_and_library_builds():
     here = machine_record()
     assert same_numerics(here, {**here, "platform": "another kernel release"})
-    assert not same_numerics(here, {**here, "cpu_capability": "AVX2"})
+    other = "AVX512" if here["cpu_capability"] == "AVX2" else "AVX2"  # whatever runs here
+    assert not same_numerics(here, {**here, "cpu_capability": other})
     assert not same_numerics(here, {**here, "torch": "0.0"})
     assert not same_numerics(here, None)
