@@ -106,6 +106,33 @@ def test_failed_attempts_are_recorded_and_not_redone(tmp_path: Path) -> None:
                 workers=0)
 
 
+def test_a_pool_broken_before_submit_is_replaced(tmp_path: Path, monkeypatch) -> None:
+    """A worker that dies between two waits breaks the pool at the next submit: the collection
+    replaces the pool and runs that attempt again, as when a wait finds the pool broken."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    import acp_drake.dataset.collect as collecting
+
+    class BrokenPool:
+        def submit(self, *_):
+            raise BrokenProcessPool("A child process terminated abruptly")
+
+        def shutdown(self, **_) -> None:
+            pass
+
+    made: list = []
+
+    def make_executor(workers: int):
+        made.append(BrokenPool() if not made else collecting._InlineExecutor())
+        return made[-1]
+
+    monkeypatch.setattr(collecting, "_make_executor", make_executor)
+    params = CollectParams(task="flip", duration=0.2, scenario_text=TINY_CAMERA["flip"])
+    report = collect(params, tmp_path / "flip.zarr", 1, workers=0, keep_failures=True,
+                     progress=False)
+    assert len(made) == 2 and (report.stored, report.attempts) == (1, 1)
+
+
 def worker_pids(parent: int) -> list[int]:
     """The spawned pool workers among `parent`'s children (not the resource tracker)."""
     children = Path(f"/proc/{parent}/task/{parent}/children").read_text().split()

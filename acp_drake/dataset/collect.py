@@ -324,6 +324,7 @@ class _Committer:
         restarts = 0
         path, pid = str(self.path), os.getpid()
         while True:
+            refused = False  # the pool broke before `submit`: a worker died since the last wait
             while len(in_flight) < slots and self.stored < missing:
                 if keep_failures and self.stored + len(in_flight) + len(finished) >= missing:
                     break  # every attempt is kept: no more are needed
@@ -332,13 +333,18 @@ class _Committer:
                     break
                 if attempt not in order:
                     order.append(attempt)
-                future = self.executor.submit(run_attempt, path, params, attempt,
-                                              keep_failures, pid)
+                try:
+                    future = self.executor.submit(run_attempt, path, params, attempt,
+                                                  keep_failures, pid)
+                except BrokenProcessPool:
+                    retry.appendleft(attempt)
+                    refused = True
+                    break
                 in_flight[future] = attempt
-            if not in_flight:
+            if not in_flight and not refused:
                 return
             ready, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
-            broken = False
+            broken = refused
             for future in ready:
                 attempt = in_flight.pop(future)
                 try:
