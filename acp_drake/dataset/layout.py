@@ -29,7 +29,8 @@ Camera i is the wrist camera of arm i.
 
 Beyond the contract (readers may ignore them): episode attrs `arm_names` and `collect` (the
 collection run and attempt that produced the episode), and root attr `collection` (the failed
-attempts of each collection run, so that a rerun resumes without redoing them).
+attempts of each collection run, so that a rerun resumes without redoing them), and root attr
+`merged_from` (the stores that `dataset merge` joined, with their episode counts).
 """
 
 from __future__ import annotations
