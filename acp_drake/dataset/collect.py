@@ -270,7 +270,7 @@ def _check_same_recording(path: Path, name: str, scenario: Scenario) -> None:
     trains on it, with one camera."""
     attrs = store.check_episode(path, name)
     camera = getattr(scenario, scenario.task).camera
-    stored = (int(attrs["n_arms"]), list(attrs["camera_size"]), *layout.recorded_camera(attrs))
+    stored = layout.recorded_setup(attrs)
     wanted = (len(scenario.arms), list(camera.size), float(camera.fov_deg),
               [float(v) for v in camera.mount])
     if stored != wanted:

@@ -76,6 +76,12 @@ def recorded_camera(attrs) -> tuple[float, list[float]]:
             [float(v) for v in attrs.get("camera_mount", DEFAULT_CAMERA_MOUNT)])
 
 
+def recorded_setup(attrs) -> tuple[int, list[int], float, list[float]]:
+    """(n_arms, camera_size, camera_fov_deg, camera_mount) of an episode's attributes: what every
+    episode of a store must share, since one policy trains on it."""
+    return (int(attrs["n_arms"]), list(attrs["camera_size"]), *recorded_camera(attrs))
+
+
 def episode_name(index: int) -> str:
     """`episode_NNNN` of a 0-based index."""
     if not 0 <= index <= 9999:

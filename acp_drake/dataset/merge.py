@@ -23,11 +23,6 @@ from acp_drake.dataset.streams import jsonable
 from acp_drake.errors import UserError
 
 
-def _recording(attrs: dict[str, Any]) -> tuple:
-    """What one policy needs all episodes to share: arms, camera size, field of view, mount."""
-    return (int(attrs["n_arms"]), list(attrs["camera_size"]), *layout.recorded_camera(attrs))
-
-
 def _label_config(attrs: dict[str, Any]) -> dict[str, Any] | None:
     """The episode's label settings without the code version that wrote them."""
     labels = attrs.get(layout.LABELS_ATTR)
@@ -54,14 +49,14 @@ def _read_input(path: Path) -> _Input:
     if not names:
         raise UserError(f"{path} holds no episodes")
     first = store.check_episode(path, names[0])
-    recording, labels = _recording(first), _label_config(first)
+    recording, labels = layout.recorded_setup(first), _label_config(first)
     runs = set(root.get(layout.COLLECTION_ATTR, {}).get("runs", {}))
     for name in names:
         attrs = store.check_episode(path, name)
         if _label_config(attrs) != labels:
             raise UserError(f"{path}: {name} is labelled otherwise than {names[0]}; label the "
                             "store again with one config before merging")
-        if _recording(attrs) != recording:
+        if layout.recorded_setup(attrs) != recording:
             raise UserError(f"{path}: {name} was recorded otherwise than {names[0]} (arms or "
                             "camera)")
         runs.add(attrs.get("collect", {}).get("run"))
