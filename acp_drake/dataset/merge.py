@@ -19,7 +19,6 @@ from typing import Any
 from tqdm import tqdm
 
 from acp_drake.dataset import layout, store
-from acp_drake.dataset.streams import jsonable
 from acp_drake.errors import UserError
 
 
@@ -105,7 +104,7 @@ def merge_stores(out: Path, inputs: list[Path], progress: bool = True) -> int:
     try:
         store.create_store(temp, first.root["task"])
         store.update_attrs(temp, set_={layout.COLLECTION_ATTR: {"runs": runs},
-                                       "merged_from": jsonable(sources)})
+                                       "merged_from": sources})
         with tqdm(total=total, desc=f"merging into {out.name}", unit="episode",
                   disable=None if progress else True, dynamic_ncols=True) as bar:
             for index, (source, name) in enumerate((s, n) for s in stores for n in s.names):
