@@ -264,21 +264,29 @@ def test_policy_drives_the_station_through_the_decoder(wipe_scenario):
     assert recorder.observations[0]["images"].mean() > 10
 
 
-def test_a_deployed_policy_sees_the_spectrogram_it_was_trained_on(wipe_scenario):
+@pytest.mark.parametrize("n_samples", [1000, 250])
+def test_a_deployed_policy_sees_the_spectrogram_it_was_trained_on(wipe_scenario, n_samples):
+    """The encoders take the policy's spectrogram settings, and the policy's force port the
+    shape they give (a shorter window has fewer frames)."""
     import dataclasses as dc
 
-    from acp_drake.learning.spectrogram import SpectrogramConfig
+    from acp_drake.learning.spectrogram import SpectrogramConfig, spectrogram_shape
     from acp_drake.policy.deploy import attach_policy
     from acp_drake.station.cameras import add_wrist_cameras
     from acp_drake.station.station import add_station
 
-    config = tiny_config("acp", "flip", spectrogram=SpectrogramConfig(signed_dc=True))
+    spectrogram = SpectrogramConfig(signed_dc=True, n_samples=n_samples)
+    config = tiny_config("acp", "flip", spectrogram=spectrogram)
     builder = DiagramBuilder()
     station = add_station(builder, wipe_scenario)
     cameras = add_wrist_cameras(builder, station, WristCameraConfig(size=[32, 32]))
     wiring = attach_policy(builder, station, cameras, ACPPolicy(config).eval(), seed=0)
     assert [dc.asdict(e.config) for e in wiring.spectrograms] == (
-        [dc.asdict(config.spectrogram)] * len(station.arms))
+        [dc.asdict(spectrogram)] * len(station.arms))
+    size = int(np.prod(spectrogram_shape(spectrogram)))
+    assert size == 6 * 30 * (17 if n_samples == 1000 else 3)
+    for arm in station.arms:
+        assert wiring.policy.GetInputPort(f"{arm.config.name}_force").size() == size
 
 
 def test_a_policy_runs_with_the_camera_it_was_trained_on():

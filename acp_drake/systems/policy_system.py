@@ -26,6 +26,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
 from pydrake.systems.sensors import ImageRgba8U
 
+from acp_drake.learning.spectrogram import spectrogram_shape
 from acp_drake.policy.interpolation import (
     WAYPOINT_INTERPOLATIONS,
     crossfade_weights,
@@ -153,7 +154,8 @@ class PolicySystem(LeafSystem):
         force = {"fft": "spectrogram", "conv": "wrench_buffer", "none": "none"}
         return cls(policy, arm_names=arm_names,
                    camera_names=camera_names or list(arm_names)[:cfg.n_cameras],
-                   force_input=force[cfg.force_encoder], horizon=cfg.horizon,
+                   force_input=force[cfg.force_encoder],
+                   force_shape=spectrogram_shape(cfg.spectrogram), horizon=cfg.horizon,
                    execute_steps=execute_steps or cfg.execute_steps,
                    crossfade_steps=cfg.crossfade_steps,
                    waypoint_interpolation=cfg.waypoint_interpolation, period=cfg.obs_dt,
