@@ -5,7 +5,8 @@
 Per variant: the successes per item kind (box, cylinder, prism) out of its trials, the drops
 per kind and how many of them had turned past `--past` degrees before falling back
 (`max_rotation_deg`), and the stuck trials that never touched the item (peak force below
-1 N). Then the mean peak force per scenario (how hard each variant presses).
+1 N). Then the mean peak force per scenario (how hard each variant presses), and the prisms
+flipped item by item (the kind on which the variants differ most).
 """
 
 from __future__ import annotations
@@ -53,6 +54,16 @@ def main() -> None:
                   if t["policy_name"] == name and t["scenario"] == s] for s in scenarios]
         print(f"{name:10s} " + "  ".join(f"{sum(p) / len(p):16.1f}" if p else f"{'-':>16s}"
                                          for p in peaks))
+    prisms = sorted({t["item"] for t in trials if kind[t["item"]] == "prism"})
+    print("\nprisms flipped, item by item")
+    for name in dict.fromkeys(t["policy_name"] for t in trials):
+        mine = [t for t in trials if t["policy_name"] == name]
+        cells = []
+        for item in prisms:
+            n = sum(t["item"] == item for t in mine)
+            if n:
+                cells.append(f"{item} {sum(t['success'] for t in mine if t['item'] == item)} / {n}")
+        print(f"{name:10s} " + ", ".join(cells))
 
 
 if __name__ == "__main__":
