@@ -80,7 +80,7 @@ class PolicySystem(LeafSystem):
                  waypoint_interpolation: str = "pose", period: float = 0.1,
                  n_obs_images: int = 2, image_stride: int = 1, n_obs_poses: int = 3,
                  image_size: Sequence[int] = (96, 96),
-                 force_shape: Sequence[int] = (6, 30, 17), wrench_buffer_size: int = 1000,
+                 force_shape: Sequence[int] = spectrogram_shape(), wrench_buffer_size: int = 1000,
                  k_high: float = 5000.0, decoder_k_high: float | None = None,
                  tick_offset: float = 0.001, seed: int | None = None) -> None:
         super().__init__()
