@@ -204,7 +204,7 @@ def train(args) -> Path:
         warn_of_stray_episodes(train_set)
     policy = ACPPolicy(config)
     policy.normalizer.fit(train_set.actions, train_set.pose_features,
-                          train_set.force_samples(MAX_FORCE_FIT_SAMPLES, tc.seed))
+                          **train_set.force_samples(MAX_FORCE_FIT_SAMPLES, tc.seed))
     free_forces = (free_space_bank(train_set, MAX_FREE_SPACE_SAMPLES, tc.seed)
                    if tc.force_swap_prob > 0.0 else None)
     swap_draws = torch.Generator()

@@ -64,6 +64,9 @@ def main() -> None:
     if not config.predicts_stiffness:
         raise UserError(f"{args.checkpoint} is a {config.variant} policy: it predicts no "
                         "stiffness")
+    if config.force_encoder == "fft_conv":
+        raise UserError(f"{args.checkpoint} reads force through fft_conv, whose second input "
+                        "this bench does not swap")
     if not 0 <= args.arm < config.n_arms:
         raise UserError(f"--arm must be in [0, {config.n_arms - 1}]")
     _, held_out, _ = load_dataset(args.store, config, config.train.seed)

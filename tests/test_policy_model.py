@@ -77,7 +77,48 @@ def test_fft_force_encoder_is_resnet18_with_six_channels_and_coordconv():
     assert isinstance(first, CoordConv2d) and first.conv.in_channels == 6 + 2
     blocks = [m for m in encoder.backbone.modules() if type(m).__name__ == "BasicBlock"]
     assert len(blocks) == 8  # ResNet-18: 2-2-2-2
-    assert encoder(torch.randn(3, 6, 30, 17)).shape == (3, config.d_model)
+    assert encoder(torch.randn(3, 6, 30, 17)).shape == (3, 1, config.d_model)
+
+
+def test_fft_conv_sees_the_last_second_and_the_newest_samples_as_two_tokens():
+    """fft_conv: the spectrogram of the window and its newest conv_samples, each normalised by
+    its own statistics and encoded into a token of its own."""
+    from acp_drake.policy.features import force_inputs, model_inputs
+
+    config = tiny_config("acp", force_encoder="fft_conv")
+    assert config.for_variant("acp").force_encoder == "fft_conv"
+    assert config.for_variant("acp_conv").force_encoder == "conv"
+    rng = np.random.default_rng(5)
+    window = rng.normal(size=(1, 1000, 6)).astype(np.float32)
+    inputs = force_inputs(window, config)
+    assert inputs["force"].shape == (1, 6, 30, 17)
+    assert np.array_equal(inputs["force_recent"], window[:, -config.conv_samples:])
+    older = window.copy()
+    older[:, 100] += 10.0  # outside the newest 32: the spectrogram sees it, the recent part not
+    changed = force_inputs(older, config)
+    assert np.array_equal(changed["force_recent"], inputs["force_recent"])
+    assert not np.allclose(changed["force"], inputs["force"])
+    with pytest.raises(ValueError, match="fft_conv"):
+        force_inputs(inputs["force"], config)  # a spectrogram alone lacks the newest samples
+    encoder = ForceEncoder(config)
+    tokens = encoder(torch.from_numpy(inputs["force"]), torch.from_numpy(inputs["force_recent"]))
+    assert tokens.shape == (1, 2, config.d_model)
+    recent = torch.from_numpy(inputs["force_recent"]) + 1.0
+    moved = encoder(torch.from_numpy(inputs["force"]), recent)
+    assert torch.equal(moved[:, 0], tokens[:, 0]) and not torch.allclose(moved[:, 1], tokens[:, 1])
+    obs = random_obs(config, rng)
+    forces = np.stack([model_inputs(random_obs(config, rng), config)["force_recent"]
+                       for _ in range(20)])
+    specs = np.stack([model_inputs(random_obs(config, rng), config)["force"] for _ in range(20)])
+    normalizer = Normalizer(config).fit(np.zeros((20, config.horizon, config.action_dim)),
+                                        np.zeros((20, 36)), specs, 3.0 * forces + 2.0)
+    recent = normalizer.normalize("force_recent", torch.from_numpy(3.0 * forces + 2.0)).numpy()
+    assert np.allclose(recent.mean(axis=(0, 2)), 0, atol=1e-4)
+    assert np.allclose(recent.std(axis=(0, 2)), 1, atol=1e-3)
+    assert model_inputs(obs, config).keys() == {"image", "pose", "force", "force_recent"}
+    with pytest.raises(UserError, match="force_swap_prob"):
+        tiny_config("acp", force_encoder="fft_conv",
+                    train=dc.replace(config.train, force_swap_prob=0.2))
 
 
 def test_causal_convolution_shapes_and_causality():
@@ -161,13 +202,16 @@ def test_image_encoder_with_spatial_softmax(encoder):
 
 @pytest.mark.parametrize("variant,encoder", [("acp", "resnet18_gn"), ("acp_conv", "small_cnn"),
                                              ("compliant", "clip_vit"),
-                                             ("acp", "small_cnn_spatial_softmax")])
+                                             ("acp", "small_cnn_spatial_softmax"),
+                                             ("acp", "small_cnn_fft_conv")])
 def test_every_parameter_gets_a_gradient(variant, encoder):
     from acp_drake.policy.acp_policy import ACPPolicy
 
     extra = {}
     if encoder == "small_cnn_spatial_softmax":
         encoder, extra = "small_cnn", {"image_pool": "spatial_softmax", "spatial_keypoints": 4}
+    if encoder == "small_cnn_fft_conv":
+        encoder, extra = "small_cnn", {"force_encoder": "fft_conv"}
     if encoder == "clip_vit":
         extra = {"crop_size": [32, 32], "encoder_input_size": [32, 32],
                  "clip": ClipConfig(width=64, layers=1, heads=2, output_dim=16)}

@@ -289,6 +289,34 @@ def test_a_deployed_policy_sees_the_spectrogram_it_was_trained_on(wipe_scenario,
         assert wiring.policy.GetInputPort(f"{arm.config.name}_force").size() == size
 
 
+def test_an_fft_conv_policy_reads_the_sensors_buffer_and_plans(wipe_scenario):
+    """fft_conv takes each arm's raw wrench buffer (no SpectrogramEncoder) and computes both
+    of its inputs from it in the policy."""
+    from acp_drake.policy.deploy import attach_policy
+    from acp_drake.station.cameras import add_wrist_cameras
+    from acp_drake.station.station import add_station
+
+    config = tiny_config("acp", "flip", force_encoder="fft_conv")
+    policy = ACPPolicy(config).eval()
+    policy.normalizer.fit(np.random.default_rng(0).uniform(-1e-3, 1e-3, (10, 16, 19)) +
+                          np.r_[0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 1, 0, 3000],
+                          np.zeros((10, 36)))
+    recorder = Recorder(policy)
+    builder = DiagramBuilder()
+    station = add_station(builder, wipe_scenario)
+    cameras = add_wrist_cameras(builder, station, WristCameraConfig(size=[32, 32]))
+    wiring = attach_policy(builder, station, cameras, recorder, seed=0)
+    assert wiring.spectrograms == [] and wiring.policy.force_input == "wrench_buffer"
+    for arm in station.arms:
+        assert wiring.policy.GetInputPort(f"{arm.config.name}_force").size() == (
+            arm.sensor.buffer_size * 6)
+    simulator = Simulator(builder.Build())
+    simulator.Initialize()
+    simulator.AdvanceTo(0.05)
+    assert len(recorder.observations) == 1
+    assert recorder.observations[0]["force"].shape == (len(station.arms), 1000, 6)
+
+
 def test_a_policy_runs_with_the_camera_it_was_trained_on():
     """The task's camera config is replaced by the policy's image size, rate, field of view
     and mount (a camera elsewhere on the tool would show the policy another picture)."""

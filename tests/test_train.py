@@ -260,6 +260,31 @@ def test_train_command_checkpoints_resumes_and_plots(tmp_path, capsys):
     assert code == 2 and "--resume" in err and len(err.strip().splitlines()) == 1
 
 
+def test_an_fft_conv_policy_trains_from_the_store_and_keeps_its_encoder(tmp_path, capsys):
+    """The train command with force_encoder fft_conv: each sample carries the newest raw
+    samples of its window beside the spectrogram, the normaliser is fitted on both, and the
+    checkpoint reloads as fft_conv."""
+    store = make_store(tmp_path / "demos.zarr", task="flip", episodes=3)
+    config = tiny_config("acp", "flip", train=tiny_config().train, force_encoder="fft_conv")
+    train, _, _ = load_dataset(store, config, seed=0)
+    item = train[5]
+    assert item["force"].shape == (1, 6, 30, 17)
+    assert np.array_equal(item["force_recent"], train.raw_force(5)[:, -config.conv_samples:])
+    assert train.force_samples(4, seed=0).keys() == {"force", "force_recent"}
+    yaml_file = tmp_path / "tiny.yaml"
+    yaml_file.write_text(TINY_CONFIG + "force_encoder: fft_conv\n")
+    out = tmp_path / "run"
+    code, err = run_train(capsys, "--task", "flip", "--data", store, "--variant", "acp",
+                          "--out", out, "--config", yaml_file, "--epochs", 1)
+    assert code == 0, err
+    policy = load_policy(out / "policy.pt")
+    assert policy.config.force_encoder == "fft_conv"
+    std = 1.0 / policy.normalizer.force_recent_scale
+    assert torch.all(std > 1e-3) and not torch.allclose(std, torch.ones_like(std))  # fitted
+    obs = random_obs(policy.config, np.random.default_rng(0))
+    assert policy.predict_action(obs)["stiffness"].shape == (1, 16)
+
+
 @pytest.mark.parametrize("case", ["missing", "unlabelled", "variant", "config", "task"])
 def test_train_command_bad_input_is_one_line_and_status_2(tmp_path, capsys, case):
     store = tmp_path / "demos.zarr"

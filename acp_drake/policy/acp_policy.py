@@ -72,8 +72,10 @@ class ACPPolicy(nn.Module):
                    image_tokens: list[torch.Tensor] | None = None) -> torch.Tensor:
         """Global condition from a batch of model inputs (normalised here)."""
         norm = {"image": batch["image"], "pose": self.normalizer.normalize("pose", batch["pose"])}
-        if "force" in batch and self.config.force_encoder != "none":
-            norm["force"] = self.normalizer.normalize("force", batch["force"])
+        if self.config.force_encoder != "none":
+            for key in ("force", "force_recent"):
+                if key in batch:
+                    norm[key] = self.normalizer.normalize(key, batch[key])
         return self.obs_encoder(norm, image_tokens)
 
     @torch.no_grad()

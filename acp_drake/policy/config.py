@@ -21,7 +21,7 @@ from acp_drake.policy.interpolation import WAYPOINT_INTERPOLATIONS
 VARIANTS = ("acp", "acp_conv", "stiff", "compliant")
 IMAGE_ENCODERS = ("resnet18_gn", "small_cnn", "clip_vit")
 IMAGE_POOLS = ("mean", "spatial_softmax")
-FORCE_ENCODERS = ("fft", "conv", "none")
+FORCE_ENCODERS = ("fft", "conv", "fft_conv", "none")
 TASK_ARMS = {"wipe": 2, "flip": 1}
 # Uniform stiffness of the baselines [N/m]: they predict reference poses only.
 BASELINE_STIFFNESS = {"stiff": 5000.0, "compliant": 500.0}
@@ -125,7 +125,11 @@ class PolicyConfig:
     # Stage widths of the ResNet-18s (image and FFT force encoders); smaller for quick tests.
     resnet_widths: list[int] = dc.field(default_factory=lambda: [64, 128, 256, 512])
     clip: ClipConfig = dc.field(default_factory=ClipConfig)
-    force_encoder: str = "fft"  # fft | conv | none (set from the variant)
+    # fft | conv | none, set from the variant (acp: fft, acp_conv: conv), or fft_conv for an
+    # acp that also sees the newest conv_samples beside the spectrogram: two force tokens per
+    # arm, the last second's spectrogram and the last 32 ms's convolution (an experiment, README
+    # "Item flipping"). Checkpoints saved before fft_conv existed are unchanged.
+    force_encoder: str = "fft"
     spectrogram: SpectrogramConfig = dc.field(default_factory=SpectrogramConfig)
     # Stem of the FFT encoder's ResNet-18: "imagenet" (its standard 7x7 stride-2 convolution
     # and max-pool, the first convolution made a CoordConv) or "small" (3x3 stride 1 and
@@ -207,11 +211,13 @@ class PolicyConfig:
         return config.for_variant(variant)
 
     def for_variant(self, variant: str) -> "PolicyConfig":
-        """A copy for `variant`: acp uses the FFT force encoder, acp_conv the causal convolution;
-        the baselines keep the force encoder they are given (FFT by default)."""
+        """A copy for `variant`: acp uses the FFT force encoder (with the convolution beside it
+        if it is given fft_conv), acp_conv the causal convolution; the baselines keep the force
+        encoder they are given (FFT by default)."""
         if variant not in VARIANTS:
             raise UserError(f"unknown variant {variant!r}; expected one of {', '.join(VARIANTS)}")
-        force = {"acp": "fft", "acp_conv": "conv"}.get(variant, self.force_encoder)
+        acp = "fft_conv" if self.force_encoder == "fft_conv" else "fft"
+        force = {"acp": acp, "acp_conv": "conv"}.get(variant, self.force_encoder)
         return dc.replace(self, variant=variant, force_encoder=force)
 
     def for_task(self, task: str) -> "PolicyConfig":
@@ -266,6 +272,8 @@ class PolicyConfig:
             (0.0 <= self.train.force_swap_prob < 1.0, "train.force_swap_prob must be in [0, 1)"),
             (self.train.force_swap_prob == 0.0 or self.force_encoder != "none",
              "train.force_swap_prob needs a force encoder"),
+            (self.train.force_swap_prob == 0.0 or self.force_encoder != "fft_conv",
+             "train.force_swap_prob is not implemented for the fft_conv force encoder"),
             (self.train.epochs >= 0 and self.train.batch_size > 0, "train.epochs >= 0 and "
                                                                    "train.batch_size > 0"),
         ]

@@ -6,8 +6,8 @@ Samples lie on the policy's 10 Hz grid of each episode, t = t0 + k obs_dt. One s
   poses: the measured tool poses at t, t - obs_dt, t - 2 obs_dt (before the episode's start:
     the first pose);
   force: the newest wrench samples of a 1 kHz grid ending at t (the last 1 s for the
-    spectrogram, the last 32 for the causal convolution), zero before the recording starts,
-    as in the simulated sensor's buffer;
+    spectrogram, the last 32 for the causal convolution, both for fft_conv), zero before the
+    recording starts, as in the simulated sensor's buffer;
   action: `horizon` waypoints at t + j obs_dt (j = 1..horizon; past the end: the last label)
     from the reference pose (= measured pose), virtual-target and stiffness labels, relative to
     the pose at t;
@@ -40,7 +40,7 @@ from acp_drake.policy.contact_height import (
     first_contact,
     first_contact_height,
 )
-from acp_drake.policy.features import force_input
+from acp_drake.policy.features import force_inputs, force_window
 
 FORMAT = "acp_drake.dataset"
 EPISODE = re.compile(r"^episode_\d{4}$")
@@ -248,8 +248,7 @@ class ACPDataset(torch.utils.data.Dataset):
         # (n, 2): the auxiliary contact-height target [m] and whether it applies
         self.contact_height = (np.concatenate(heights).astype(np.float32) if heights
                                else None)
-        self._window = (cfg.spectrogram.n_samples if cfg.force_encoder == "fft"
-                        else cfg.conv_samples)
+        self._window = force_window(cfg)
         # (n,) seconds since the episode's first contact (-inf: none); see force_swap_ok
         self.since_contact = np.concatenate(since_contact) if since_contact else np.zeros(0)
 
@@ -280,7 +279,7 @@ class ACPDataset(torch.utils.data.Dataset):
         item = {"image": np.ascontiguousarray(np.moveaxis(images, -1, 2)),
                 "pose": self.pose_features[i], "action": self.actions[i]}
         if self.config.force_encoder != "none":
-            item["force"] = force_input(self.raw_force(i), self.config)
+            item.update(force_inputs(self.raw_force(i), self.config))
         if self.contact_height is not None:
             item["contact_height"] = self.contact_height[i]
         if self.config.train.force_swap_prob > 0.0:
@@ -292,13 +291,15 @@ class ACPDataset(torch.utils.data.Dataset):
         after = self.config.train.force_swap_after_contact_s
         return bool(after < 0.0 or self.since_contact[i] >= after)
 
-    def force_samples(self, max_samples: int, seed: int) -> NDArray[np.float32] | None:
-        """Force inputs of up to `max_samples` random samples (for fitting the normaliser)."""
+    def force_samples(self, max_samples: int, seed: int) -> dict[str, NDArray[np.float32]]:
+        """Force inputs ('force' and, for fft_conv, 'force_recent'; each (n, arms, ...)) of up
+        to `max_samples` random samples, for fitting the normaliser; {} without force."""
         if self.config.force_encoder == "none" or len(self) == 0:
-            return None
+            return {}
         rng = np.random.default_rng(seed)
         picks = rng.choice(len(self), size=min(max_samples, len(self)), replace=False)
-        return np.stack([self[int(i)]["force"] for i in picks])
+        inputs = [force_inputs(self.raw_force(int(i)), self.config) for i in picks]
+        return {key: np.stack([x[key] for x in inputs]) for key in inputs[0]}
 
 
 def store_layout(root, name: str) -> dict:

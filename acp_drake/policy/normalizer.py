@@ -20,7 +20,7 @@ from acp_drake.policy.actions import (
     pose_features_rotation_mask,
 )
 from acp_drake.policy.config import PolicyConfig
-from acp_drake.policy.features import force_input_shape
+from acp_drake.policy.features import SPECTROGRAM_ENCODERS, force_input_shape
 
 RANGE_EPS = 1e-4  # a dimension that varies less than this is only centred
 STD_EPS = 1e-3
@@ -32,12 +32,21 @@ WIDENING_FACTOR = 1.5
 
 def _stat_shape(config: PolicyConfig) -> tuple[int, ...]:
     """Shape of the force statistics (arms, ...) broadcastable over one sample's force."""
-    if config.force_encoder == "fft":
+    if config.force_encoder in SPECTROGRAM_ENCODERS:
         c, bins, _ = force_input_shape(config)
         return (config.n_arms, c, bins, 1)  # per channel and frequency bin
     if config.force_encoder == "conv":
         return (config.n_arms, 1, 6)
     return (config.n_arms,)
+
+
+def _force_stat_shapes(config: PolicyConfig) -> dict[str, tuple[int, ...]]:
+    """The force inputs' keys and their statistics' shapes: 'force', and for fft_conv
+    'force_recent' (per arm and wrench channel, as the conv encoder's)."""
+    shapes = {"force": _stat_shape(config)}
+    if config.force_encoder == "fft_conv":
+        shapes["force_recent"] = (config.n_arms, 1, 6)
+    return shapes
 
 
 def minmax(values: NDArray, identity: NDArray[np.bool_],
@@ -105,21 +114,24 @@ def action_min_span(config: PolicyConfig) -> NDArray:
 
 
 class Normalizer(nn.Module):
-    """x_normalised = x * scale + offset for the keys 'action', 'pose' and 'force'."""
+    """x_normalised = x * scale + offset for the keys 'action', 'pose', 'force' (and, for
+    fft_conv, 'force_recent')."""
 
     def __init__(self, config: PolicyConfig) -> None:
         super().__init__()
         pose_dim = len(pose_features_rotation_mask(config.n_arms, config.n_obs_poses,
                                                    config.absolute_pose_obs))
         shapes = {"action": (config.action_dim,), "pose": (pose_dim,),
-                  "force": _stat_shape(config)}
+                  **_force_stat_shapes(config)}
         for key, shape in shapes.items():
             self.register_buffer(f"{key}_scale", torch.ones(shape))
             self.register_buffer(f"{key}_offset", torch.zeros(shape))
         self._config = config
 
-    def fit(self, action: NDArray, pose: NDArray, force: NDArray | None = None) -> Normalizer:
-        """Fit on training samples: action (N, H, D), pose (N, P), force (N, arms, ...)."""
+    def fit(self, action: NDArray, pose: NDArray, force: NDArray | None = None,
+            force_recent: NDArray | None = None) -> Normalizer:
+        """Fit on training samples: action (N, H, D), pose (N, P), force (N, arms, ...) and,
+        for fft_conv, force_recent (N, arms, conv_samples, 6)."""
         cfg = self._config
         a_scale, a_offset = minmax(action.reshape(-1, action.shape[-1]),
                                    action_rotation_mask(cfg.n_arms, cfg.action_dim_per_arm),
@@ -128,12 +140,15 @@ class Normalizer(nn.Module):
             cfg.n_arms, cfg.n_obs_poses, cfg.absolute_pose_obs))
         self._set("action", a_scale, a_offset)
         self._set("pose", p_scale, p_offset)
-        if force is not None and cfg.force_encoder != "none":
-            shape = _stat_shape(cfg)
-            axes = tuple(i for i, n in enumerate((force.shape[0],) + shape) if n == 1 or i == 0)
-            mean = force.mean(axis=axes, keepdims=True)[0]
-            std = np.maximum(force.std(axis=axes, keepdims=True)[0], STD_EPS)
-            self._set("force", 1.0 / std, -mean / std)
+        given = {"force": force, "force_recent": force_recent}
+        for key, shape in _force_stat_shapes(cfg).items():
+            values = given[key]
+            if values is None or cfg.force_encoder == "none":
+                continue
+            axes = tuple(i for i, n in enumerate((values.shape[0],) + shape) if n == 1 or i == 0)
+            mean = values.mean(axis=axes, keepdims=True)[0]
+            std = np.maximum(values.std(axis=axes, keepdims=True)[0], STD_EPS)
+            self._set(key, 1.0 / std, -mean / std)
         return self
 
     def _set(self, key: str, scale: NDArray, offset: NDArray) -> None:

@@ -151,7 +151,10 @@ class PolicySystem(LeafSystem):
         cfg = policy.config
         if len(arm_names) != cfg.n_arms:
             raise ValueError(f"the policy drives {cfg.n_arms} arm(s), got {list(arm_names)}")
-        force = {"fft": "spectrogram", "conv": "wrench_buffer", "none": "none"}
+        # fft_conv computes its spectrogram in the policy, from the buffer it also reads the
+        # newest samples of (with the same function as the SpectrogramEncoder).
+        force = {"fft": "spectrogram", "conv": "wrench_buffer", "fft_conv": "wrench_buffer",
+                 "none": "none"}
         return cls(policy, arm_names=arm_names,
                    camera_names=camera_names or list(arm_names)[:cfg.n_cameras],
                    force_input=force[cfg.force_encoder],

@@ -14,8 +14,9 @@ from acp_drake.policy.model.image_encoder import ImageEncoder
 
 
 class ObservationEncoder(nn.Module):
-    """{'image': (B, cams, T, 3, H, W) uint8, 'force': (B, arms, ...), 'pose': (B, P)} (force and
-    pose normalised) -> (B, cond_dim)."""
+    """{'image': (B, cams, T, 3, H, W) uint8, 'force': (B, arms, ...), 'pose': (B, P)} and, for
+    fft_conv, 'force_recent': (B, arms, conv_samples, 6) (force and pose normalised)
+    -> (B, cond_dim)."""
 
     def __init__(self, config: PolicyConfig) -> None:
         super().__init__()
@@ -23,7 +24,8 @@ class ObservationEncoder(nn.Module):
         self.forces = nn.ModuleList()
         if config.force_encoder != "none":
             self.forces.extend(ForceEncoder(config) for _ in range(config.n_arms))
-        n_tokens = config.n_cameras * config.n_obs_images + len(self.forces)
+        n_tokens = (config.n_cameras * config.n_obs_images
+                    + sum(encoder.n_tokens for encoder in self.forces))
         if n_tokens == 0:
             raise ValueError("the policy needs at least one camera or force token")
         self.fusion = TokenFusion(n_tokens, config.d_model, config.n_heads,
@@ -41,7 +43,8 @@ class ObservationEncoder(nn.Module):
         """The global condition (B, cond_dim); `image_tokens` (from encode_images) may be
         given instead of encoding batch['image'] again."""
         tokens = self.encode_images(batch["image"]) if image_tokens is None else image_tokens
-        tokens = tokens + [encoder(batch["force"][:, i])[:, None] for i, encoder in
-                           enumerate(self.forces)]
+        recent = batch.get("force_recent")
+        tokens = tokens + [encoder(batch["force"][:, i], None if recent is None else recent[:, i])
+                           for i, encoder in enumerate(self.forces)]
         fused = self.fusion(torch.cat(tokens, dim=1))
         return torch.cat([fused, batch["pose"]], dim=-1)
