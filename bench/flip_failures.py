@@ -6,7 +6,8 @@ Per variant: the successes per item kind (box, cylinder, prism) out of its trial
 per kind and how many of them had turned past `--past` degrees before falling back
 (`max_rotation_deg`), and the stuck trials that never touched the item (peak force below
 1 N). Then the mean peak force per scenario (how hard each variant presses), and the prisms
-flipped item by item (the kind on which the variants differ most).
+flipped item by item (the kind on which the variants differ most) and the trial time (the
+trials' wall-clock seconds summed, whatever the workers).
 """
 
 from __future__ import annotations
@@ -64,6 +65,10 @@ def main() -> None:
             if n:
                 cells.append(f"{item} {sum(t['success'] for t in mine if t['item'] == item)} / {n}")
         print(f"{name:10s} " + ", ".join(cells))
+    print("\ntrial time [s]")
+    for name in dict.fromkeys(t["policy_name"] for t in trials):
+        mine = [t["wall_time_s"] for t in trials if t["policy_name"] == name]
+        print(f"{name:10s} {sum(mine):.0f} over {len(mine)} trials")
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ VARIANTS = ("acp", "acp_conv", "stiff", "compliant")
 IMAGE_ENCODERS = ("resnet18_gn", "small_cnn", "clip_vit")
 IMAGE_POOLS = ("mean", "spatial_softmax")
 FORCE_ENCODERS = ("fft", "conv", "fft_conv", "none")
+SPECTROGRAM_ENCODERS = ("fft", "fft_conv")  # the force encoders that read a spectrogram
 TASK_ARMS = {"wipe": 2, "flip": 1}
 # Uniform stiffness of the baselines [N/m]: they predict reference poses only.
 BASELINE_STIFFNESS = {"stiff": 5000.0, "compliant": 500.0}

@@ -16,11 +16,9 @@ from numpy.typing import NDArray
 
 from acp_drake.learning.spectrogram import spectrogram, spectrogram_shape
 from acp_drake.policy.actions import pose_features
-from acp_drake.policy.config import PolicyConfig
+from acp_drake.policy.config import SPECTROGRAM_ENCODERS, PolicyConfig
 
 __all__ = ["force_input", "force_input_shape", "force_inputs", "force_window", "model_inputs"]
-
-SPECTROGRAM_ENCODERS = ("fft", "fft_conv")  # the force encoders that read a spectrogram
 
 
 def force_input_shape(config: PolicyConfig) -> tuple[int, ...]:

@@ -19,8 +19,8 @@ from acp_drake.policy.actions import (
     action_rotation_mask,
     pose_features_rotation_mask,
 )
-from acp_drake.policy.config import PolicyConfig
-from acp_drake.policy.features import SPECTROGRAM_ENCODERS, force_input_shape
+from acp_drake.policy.config import SPECTROGRAM_ENCODERS, PolicyConfig
+from acp_drake.policy.features import force_input_shape
 
 RANGE_EPS = 1e-4  # a dimension that varies less than this is only centred
 STD_EPS = 1e-3

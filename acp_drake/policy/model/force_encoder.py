@@ -6,7 +6,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from acp_drake.policy.config import PolicyConfig
+from acp_drake.policy.config import SPECTROGRAM_ENCODERS, PolicyConfig
 from acp_drake.policy.model.force_conv import CausalConvEncoder
 from acp_drake.policy.model.resnet import ResNet18GN
 
@@ -20,7 +20,7 @@ class ForceEncoder(nn.Module):
 
     def __init__(self, config: PolicyConfig) -> None:
         super().__init__()
-        if config.force_encoder in ("fft", "fft_conv"):
+        if config.force_encoder in SPECTROGRAM_ENCODERS:
             self.backbone: nn.Module = ResNet18GN(6, stem=config.fft_stem, coordconv=True,
                                                     widths=tuple(config.resnet_widths))
         elif config.force_encoder == "conv":
