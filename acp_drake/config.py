@@ -306,6 +306,15 @@ class FlipTaskConfig:
     # finished. The shipped flipping policies were trained without it (README "Item flipping").
     teacher_must_finish: bool = False
     contact_on_force: float = 1.0  # the touch phase ends above this sensor force [N]
+    # Retry demonstrations: in this share of the episodes (drawn per episode, after the scene's
+    # other draws, so a share above 0 leaves the item, poses and style as they are for the same
+    # seed) the teacher's first push is `weak_first_push_scale` times the least push whose
+    # friction lifts the item (flip_teacher.least_lifting_push; below 1, too weak to tip it),
+    # so that it makes no progress, backs off and tries again with its usual retry push, as a
+    # person would: the demonstrations then show what follows a first press that does not tip
+    # the item. 0: every first push is the drawn one.
+    weak_first_push_share: float = 0.0
+    weak_first_push_scale: float = 0.5
     # Your own items: when given, one of them is drawn per episode instead of the scenario's
     # item set (the fixture and its pose still follow the scenario).
     items: list[FlipItemConfig] = dc.field(default_factory=list)
@@ -412,6 +421,12 @@ class Scenario:
         if self.flip.scenario not in FLIP_SCENARIOS:
             raise UserError(f"unknown flip scenario {self.flip.scenario!r} (choose from "
                             f"{', '.join(FLIP_SCENARIOS)})")
+        if not 0.0 <= self.flip.weak_first_push_share <= 1.0:
+            raise UserError(f"flip.weak_first_push_share must be in [0, 1], got "
+                            f"{self.flip.weak_first_push_share}")
+        if not 0.0 < self.flip.weak_first_push_scale <= 1.0:
+            raise UserError(f"flip.weak_first_push_scale must be in (0, 1], got "
+                            f"{self.flip.weak_first_push_scale}")
         if not 0.0 <= self.flip.release_rest_time < math.inf:
             raise UserError(f"flip.release_rest_time must be finite and not negative, got "
                             f"{self.flip.release_rest_time}")

@@ -1,14 +1,16 @@
 """`python -m acp_drake.train`: train the Adaptive Compliance Policy or a baseline on a dataset.
 
     python -m acp_drake.train --task wipe --data demos.zarr --variant acp --out runs/acp \
-        [--epochs E] [--device cpu|cuda] [--config FILE.yaml] [--resume]
+        [--epochs E] [--device cpu|cuda] [--config FILE.yaml] [--resume] [--init-from CKPT]
 
 Reads a labelled store, fits the normaliser on the training episodes, trains with AdamW and a
 cosine schedule with warm-up, keeps EMA weights, reports the validation loss (EMA weights,
 held-out episodes) every epoch, writes DIR/checkpoints/latest.pt every `checkpoint_every` epochs
 and, at the end, DIR/policy.pt and DIR/loss.png. `--resume` continues from the latest
-checkpoint. Under torchrun (WORLD_SIZE > 1) it trains with DistributedDataParallel; rank 0
-writes.
+checkpoint. `--init-from` fine-tunes a trained policy instead of starting afresh: its weights
+(EMA) and its normaliser are the start, and its configuration must be this run's but for the
+training and execution settings. Under torchrun (WORLD_SIZE > 1) it trains with
+DistributedDataParallel; rank 0 writes.
 """
 
 from __future__ import annotations
@@ -48,6 +50,9 @@ def parse_args(argv: list[str] | None) -> object:
     parser.add_argument("--config", type=Path, help="YAML overrides of PolicyConfig")
     parser.add_argument("--resume", action="store_true",
                         help="continue from DIR/checkpoints/latest.pt")
+    parser.add_argument("--init-from", type=Path, metavar="CKPT",
+                        help="fine-tune this trained policy (its weights and normaliser) "
+                             "instead of starting afresh")
     args = parser.parse_args(argv)
     if args.epochs is not None and args.epochs < 0:
         parser.error("--epochs must be >= 0")
@@ -145,6 +150,30 @@ def _check_resumable(record: dict, config: PolicyConfig, info: dict) -> None:
         raise UserError("--resume: the configuration differs from the checkpoint's")
 
 
+def initial_policy(path: Path, config: PolicyConfig) -> tuple[object, dict]:
+    """The policy that `--init-from` starts from (its inference weights, normaliser included)
+    and a record of its file; UserError unless its configuration is `config` but for the
+    training and execution settings, which the fine-tuning may change."""
+    from acp_drake.evaluation.resume import file_digest
+    from acp_drake.policy.checkpoint import load_checkpoint, policy_from_record
+    from acp_drake.policy.config import EXECUTION_FIELDS
+
+    record = load_checkpoint(path)
+    source = policy_from_record(record)
+    mine, theirs = dc.asdict(config), dc.asdict(source.config)
+    for fields in (mine, theirs):
+        for key in ("train", *EXECUTION_FIELDS):
+            fields.pop(key, None)
+        fields["clip"].pop("weights", None)
+    differing = sorted(key for key in mine if mine[key] != theirs.get(key))
+    if differing:
+        raise UserError(f"--init-from {path}: its configuration differs from this run's in "
+                        f"{', '.join(differing)} (give the --variant and --config it was "
+                        f"trained with)")
+    return source, {"file": path.name, "sha256": file_digest(path), "epoch": record["epoch"],
+                    "dataset": record.get("dataset", {}).get("path")}
+
+
 def warn_of_stray_episodes(train_set, shown: int = 5) -> list[str]:
     """Warn (stderr) of training episodes that alone widen an action or pose range that the
     min-max normaliser maps to [-1, 1] (normalizer.stray_episodes); returns the lines."""
@@ -193,6 +222,8 @@ def train(args) -> Path:
     if not names:
         raise UserError(f"{args.data}: no successful episodes")
     config = build_config(args, store_layout(root, names[0]))
+    source, init_from = (initial_policy(args.init_from, config) if args.init_from is not None
+                         else (None, None))
     tc = config.train
     torch.manual_seed(tc.seed)
     np.random.seed(tc.seed)
@@ -200,11 +231,20 @@ def train(args) -> Path:
     if len(train_set) == 0:
         raise UserError(f"{args.data}: the training episodes hold no samples")
 
-    if rank == 0:
-        warn_of_stray_episodes(train_set)
     policy = ACPPolicy(config)
-    policy.normalizer.fit(train_set.actions, train_set.pose_features,
-                          **train_set.force_samples(MAX_FORCE_FIT_SAMPLES, tc.seed))
+    if source is not None:  # fine-tuning: the source's weights and normaliser
+        policy.load_state_dict(source.state_dict())
+        if rank == 0:
+            outside = float((policy.normalizer.normalize(
+                "action", torch.from_numpy(train_set.actions)).abs() > 1.0).float().mean())
+            print(f"fine-tuning {args.init_from} (epoch {init_from['epoch']}; its weights and "
+                  f"normaliser): {outside:.1%} of the training action values lie outside its "
+                  f"range [-1, 1]", file=sys.stderr)
+    else:
+        if rank == 0:
+            warn_of_stray_episodes(train_set)
+        policy.normalizer.fit(train_set.actions, train_set.pose_features,
+                              **train_set.force_samples(MAX_FORCE_FIT_SAMPLES, tc.seed))
     free_forces = (free_space_bank(train_set, MAX_FREE_SPACE_SAMPLES, tc.seed)
                    if tc.force_swap_prob > 0.0 else None)
     swap_draws = torch.Generator()
@@ -317,7 +357,7 @@ def train(args) -> Path:
             save_checkpoint(out / CHECKPOINT, policy, ema=ema, optimizer=optimizer,
                             lr_scheduler=lr_scheduler, epoch=epoch + 1,
                             global_step=(epoch + 1) * steps_per_epoch, history=history,
-                            dataset=info)
+                            dataset=info, init_from=init_from)
             plot_losses(history, out / PLOT, config.prediction_type)
         if world > 1:
             torch.distributed.barrier()
@@ -325,7 +365,7 @@ def train(args) -> Path:
     if rank == 0:
         save_checkpoint(out / FINAL, policy, ema=ema, final=True, epoch=tc.epochs,
                         global_step=tc.epochs * steps_per_epoch, history=history,
-                        dataset=info)
+                        dataset=info, init_from=init_from)
         if history["train_loss"]:
             plot_losses(history, out / PLOT, config.prediction_type)
         rates = history["samples_per_s"][start_epoch:] or [float("nan")]

@@ -154,6 +154,17 @@ def test_info_counts_the_recovery_episodes_by_their_wipes(tmp_path: Path) -> Non
         synthetic_episode(rng, seed=9)]))
 
 
+def test_info_counts_the_retry_episodes_of_a_flipping_store(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    episodes = [synthetic_episode(rng, seed=s) for s in range(3)]
+    for episode, scale in zip(episodes, (0.2, 1.0, 0.05), strict=True):
+        episode.attrs["objects"]["teacher"] = {"pivot_force": 5.0, "first_push_scale": scale}
+    text = format_info(make_store(tmp_path / "data.zarr", episodes))
+    assert "episodes whose first push was too weak to tip the item: 2" in text
+    assert "too weak" not in format_info(make_store(tmp_path / "plain.zarr", [
+        synthetic_episode(rng, seed=9)]))
+
+
 def test_info_and_check_commands(two_episodes, tmp_path: Path) -> None:
     path, _ = two_episodes
     ok = subprocess.run([sys.executable, "-m", "acp_drake.dataset", "check", str(path)],

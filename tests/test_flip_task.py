@@ -17,6 +17,7 @@ from acp_drake.run import build_teacher_diagram, run
 from acp_drake.station.poses import transform_pose
 from acp_drake.tasks.flip_episode import draw_flip_scene
 from acp_drake.tasks.flip_objects import LIGHT_FIXTURE, TRAIN_ITEMS, UNSEEN_ITEMS
+from acp_drake.tasks.flip_teacher import least_lifting_push
 
 SUMMARY_FIELDS = {"scenario", "item", "rotation_deg", "max_rotation_deg",
                   "fixture_displacement_m", "success", "failure"}
@@ -42,6 +43,31 @@ def test_the_draw_follows_the_scenario():
     a = draw_flip_scene(_scenario("train_items", 7), np.random.default_rng(7))
     b = draw_flip_scene(_scenario("train_items", 7), np.random.default_rng(7))
     assert a.item == b.item and a.fixture_pose == b.fixture_pose  # same seed, same episode
+
+
+def test_a_weak_first_push_is_drawn_only_for_its_share_and_leaves_other_draws_alone():
+    def scene(text: str, seed: int):
+        scenario = load_scenario(filename=DIAGRAMS_DIR / "flip.yaml",
+                                 scenario_text=f"{{flip: {{{text}}}}}")
+        return draw_flip_scene(scenario, np.random.default_rng(seed))
+
+    scales = [scene("weak_first_push_share: 0.5", seed).style.first_push_scale
+              for seed in range(40)]
+    assert 10 <= sum(s < 1.0 for s in scales) <= 30
+    for seed in range(4):
+        plain, weak = scene("weak_first_push_share: 0.0", seed), scene(
+            "weak_first_push_share: 1.0, weak_first_push_scale: 0.5", seed)
+        assert plain.style.first_push_scale == 1.0 and weak.style.first_push_scale < 1.0
+        assert (plain.item, plain.fixture_pose) == (weak.item, weak.fixture_pose)
+        assert plain.style.pivot_force == weak.style.pivot_force
+        # The first try pushes half of what friction needs to lift the item: it cannot tip it.
+        first = weak.style.pivot_force * weak.style.first_push_scale
+        assert first == pytest.approx(0.5 * least_lifting_push(weak.item))
+    for text, problem in (("weak_first_push_share: -0.1", "share must be in"),
+                          ("weak_first_push_scale: 0", "scale must be in")):
+        with pytest.raises(UserError, match=problem):
+            load_scenario(filename=DIAGRAMS_DIR / "flip.yaml",
+                          scenario_text=f"{{flip: {{{text}}}}}")
 
 
 def test_a_users_own_items_replace_the_scenarios():

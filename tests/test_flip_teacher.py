@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import types
 
 import numpy as np
@@ -65,6 +66,22 @@ def test_the_holding_finger_stops_dragging_and_keeps_pushing():
     np.testing.assert_allclose(target.position, held)  # no lead up the face: it holds
     assert np.linalg.norm(target.velocity) == 0.0
     assert target.normal_force == pytest.approx(STYLE.pivot_force)  # still pushing
+
+
+def test_a_weak_first_try_pushes_less_and_its_retry_as_usual():
+    weak = dataclasses.replace(STYLE, first_push_scale=0.2)
+    plan = FlipPlan(WEDGE, weak, item_body_index=ITEM, fixture_body_index=FIXTURE,
+                    R_WI0=np.eye(3), p_WI0=np.zeros(3), slide_first=False, release_deg=85.0,
+                    on_force=1.0, tool_rotation=np.eye(3))
+    state = _pivoting(10.0, best_time=1.0)
+    _, first = plan.step(state.copy(), _obs(1.2, 10.0))
+    assert first.normal_force == pytest.approx(0.2 * STYLE.pivot_force)  # ramp done at 0.5 s
+    state, _ = plan.step(state, _obs(2.6, 10.0))  # no progress for 1.6 s: back off
+    assert state[FlipPlan.PHASE] == FlipPlan.BACK_OFF and state[FlipPlan.RETRIES] == 1
+    state[FlipPlan.PHASE], state[FlipPlan.T0] = FlipPlan.PIVOT, 2.6
+    state[FlipPlan.T_BEST] = state[FlipPlan.T_FELT] = 2.6
+    _, retry = plan.step(state, _obs(3.2, 10.0))
+    assert retry.normal_force == pytest.approx(1.3 * STYLE.pivot_force)
 
 
 @pytest.mark.parametrize("rotation", [85.5, 86.4])  # less than a degree past the best

@@ -285,6 +285,44 @@ def test_an_fft_conv_policy_trains_from_the_store_and_keeps_its_encoder(tmp_path
     assert policy.predict_action(obs)["stiffness"].shape == (1, 16)
 
 
+def test_a_fine_tuning_starts_from_the_policy_and_keeps_its_normaliser(tmp_path, capsys):
+    """--init-from: with no epochs the fine-tuned policy acts as its source; trained on other
+    data it keeps the source's normaliser and names its source; another network is refused."""
+    first = make_store(tmp_path / "first.zarr", task="flip", episodes=3)
+    other = make_store(tmp_path / "other.zarr", task="flip", episodes=4, duration=3.0)
+    config = tmp_path / "tiny.yaml"
+    config.write_text(TINY_CONFIG)
+    common = ["--task", "flip", "--variant", "acp", "--config", config]
+    code, err = run_train(capsys, *common, "--data", first, "--out", tmp_path / "a",
+                          "--epochs", 1)
+    assert code == 0, err
+    source = tmp_path / "a" / "policy.pt"
+    code, err = run_train(capsys, *common, "--data", other, "--out", tmp_path / "same",
+                          "--epochs", 0, "--init-from", source)
+    assert code == 0 and "fine-tuning" in err, err
+    obs = random_obs(load_policy(source).config, np.random.default_rng(0))
+    torch.manual_seed(0)
+    expected = load_policy(source).predict_action(obs)["stiffness"]
+    torch.manual_seed(0)
+    got = load_policy(tmp_path / "same" / "policy.pt").predict_action(obs)["stiffness"]
+    np.testing.assert_array_equal(np.asarray(got), np.asarray(expected))
+    code, err = run_train(capsys, *common, "--data", other, "--out", tmp_path / "tuned",
+                          "--epochs", 1, "--init-from", source)
+    assert code == 0, err
+    tuned, before = load_checkpoint(tmp_path / "tuned" / "policy.pt"), load_checkpoint(source)
+    assert tuned["normalizer"] == before["normalizer"]
+    assert tuned["init_from"]["file"] == "policy.pt" and len(tuned["init_from"]["sha256"]) == 64
+    assert tuned["dataset"]["fingerprint"] != before["dataset"]["fingerprint"]
+    afresh = run_train(capsys, *common, "--data", other, "--out", tmp_path / "b", "--epochs", 0)
+    assert afresh[0] == 0
+    assert load_checkpoint(tmp_path / "b" / "policy.pt")["normalizer"] != before["normalizer"]
+    config.write_text(TINY_CONFIG.replace("d_model: 32", "d_model: 16"))
+    code, err = run_train(capsys, *common, "--data", other, "--out", tmp_path / "c",
+                          "--epochs", 1, "--init-from", source)
+    assert code == 2 and "differs from this run's in d_model" in err, err
+    assert len(err.strip().splitlines()) == 1
+
+
 @pytest.mark.parametrize("case", ["missing", "unlabelled", "variant", "config", "task"])
 def test_train_command_bad_input_is_one_line_and_status_2(tmp_path, capsys, case):
     store = tmp_path / "demos.zarr"

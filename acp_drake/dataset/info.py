@@ -29,6 +29,8 @@ class EpisodeRow:
     wipes: int | None = None  # the wiping strokes the teacher made (wiping stores)
     # the share of the mark the teacher's first stroke covered (below 1: a recovery episode)
     first_stroke_reach: float | None = None
+    # the flipping teacher's first push as a share of its drawn push (below 1: a retry episode)
+    first_push_scale: float | None = None
 
 
 def episode_rows(path: Path, deep: bool = False) -> list[EpisodeRow]:
@@ -41,6 +43,7 @@ def episode_rows(path: Path, deep: bool = False) -> list[EpisodeRow]:
         frames = (group[f"{layout.camera_group(0)}/{layout.CAMERA_TIME}"].shape[0]
                   if attrs["camera_fps"] else 0)
         labels = attrs.get(layout.LABELS_ATTR)
+        teacher = attrs.get("objects", {}).get("teacher", {})
         rows.append(EpisodeRow(
             name=name, scenario=str(attrs["scenario"]), seed=int(attrs["seed"]),
             success=bool(attrs["success"]), failure=attrs["metrics"].get("failure"),
@@ -49,8 +52,8 @@ def episode_rows(path: Path, deep: bool = False) -> list[EpisodeRow]:
             wrench_samples=group[f"{robot}/{layout.WRENCH_TIME}"].shape[0], frames=frames,
             labelled="" if labels is None else ("6-D" if labels.get("six_d") else "3-D"),
             bytes=store.disk_bytes(path / name), wipes=attrs["metrics"].get("wipes"),
-            first_stroke_reach=attrs.get("objects", {}).get("teacher", {}).get(
-                "first_stroke_reach")))
+            first_stroke_reach=teacher.get("first_stroke_reach"),
+            first_push_scale=teacher.get("first_push_scale")))
     return rows
 
 
@@ -100,4 +103,7 @@ def format_info(path: Path, deep: bool = False) -> str:
     if short:  # the recovery episodes (wipe.short_first_stroke_share) among them
         lines.append("of them with the first stroke cut short: " + ", ".join(
             f"{count} with {n}" for n, count in sorted(short.items())))
+    weak = sum(r.first_push_scale is not None and r.first_push_scale < 1.0 for r in rows)
+    if weak:  # the retry episodes (flip.weak_first_push_share) among them
+        lines.append(f"episodes whose first push was too weak to tip the item: {weak}")
     return "\n".join(lines)

@@ -70,11 +70,12 @@ def ema_state_dict(policy: ACPPolicy, ema) -> dict[str, torch.Tensor]:
 def save_checkpoint(path: str | Path, policy: ACPPolicy, *, ema=None, optimizer=None,
                     lr_scheduler=None, final: bool = False, epoch: int = 0,
                     global_step: int = 0, history: dict | None = None,
-                    dataset: dict | None = None) -> None:
+                    dataset: dict | None = None, init_from: dict | None = None) -> None:
     """Write a checkpoint atomically (temporary file, then rename). `raw_model` holds the
     trained weights; a `final` one also `model`, the weights for inference (EMA when `ema` is
     given), and a resumable one instead the EMA state (its shadow weights are the inference
-    weights, see `policy_from_record`) with the optimiser and schedule."""
+    weights, see `policy_from_record`) with the optimiser and schedule. `init_from` records
+    the policy that a fine-tuning started from (train --init-from)."""
     raw = policy.state_dict()
     inference = (ema_state_dict(policy, ema) if ema is not None else raw) if final else None
     record = {
@@ -89,6 +90,7 @@ def save_checkpoint(path: str | Path, policy: ACPPolicy, *, ema=None, optimizer=
         "epoch": epoch, "global_step": global_step,
         "history": history or {},
         "dataset": dataset or {},
+        "init_from": init_from,
         "code_version": code_version(),
         "machine": machine_record(),
         "rng": {"torch": torch.get_rng_state()},
@@ -120,6 +122,7 @@ def export_for_inference(source: str | Path, destination: str | Path,
                                               "epoch", "global_step", "history", "dataset",
                                               "code_version")}
     exported["machine"] = record.get("machine")  # None in checkpoints older than the field
+    exported["init_from"] = record.get("init_from")
     trained = record["config"]["variant"]
     exported["trained_as"] = record.get("trained_as", trained)
     if as_variant is not None and as_variant != trained:

@@ -47,6 +47,7 @@ from acp_drake.tasks.flip_teacher import (
     FlipPlan,
     FlipStyle,
     draw_style,
+    least_lifting_push,
 )
 from acp_drake.tasks.outcome_watch import OutcomeWatch
 
@@ -103,6 +104,10 @@ def draw_flip_scene(scenario: Scenario, rng: np.random.Generator) -> FlipScene:
     except ValueError as e:  # a user's item that this fixture cannot take
         raise UserError(f"flip: {e}") from None
     style = draw_style(rng, item, cfg, light_fixture=fixture.mass < 1.0)
+    # Drawn last, and only with a share: the scene as before.
+    if cfg.weak_first_push_share > 0.0 and rng.uniform() < cfg.weak_first_push_share:
+        weak = cfg.weak_first_push_scale * least_lifting_push(item)
+        style = dc.replace(style, first_push_scale=min(1.0, weak / style.pivot_force))
     return FlipScene(item=item, fixture=fixture, fixture_pose=tuple(float(v) for v in pose),
                      gap=gap, X_WF=X_WF, X_WI=X_WI, style=style)
 

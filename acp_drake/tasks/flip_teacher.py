@@ -16,9 +16,11 @@ turned by `release_deg`, stop dragging and keep pushing until it has rested, tur
 a degree, for that long), release (once the item has turned by `release_deg`, or after the
 hold: ease the push off, then lift the finger off), retreat and done. A pivot that loses the
 item (no contact, or no progress for a while) backs off and starts again from the approach,
-pushing harder, as a person would. A teacher that takes over from a policy that lost the item
-(`lost_at`) starts in that back-off, then pushes as on a first try (README "Item flipping": ACPs
-trained with such takeovers, with this push or a harder one, did worse than without).
+pushing harder, as a person would (`flip.weak_first_push_share` makes a share of the first
+tries too weak to tip the item, so that the demonstrations show such retries). A teacher that
+takes over from a policy that lost the item (`lost_at`) starts in that back-off, then pushes as
+on a first try (README "Item flipping": ACPs trained with such takeovers, with this push or a
+harder one, did worse than without).
 """
 
 from __future__ import annotations
@@ -112,6 +114,9 @@ class FlipStyle:
     pivot_speed: float  # the finger's speed along the arc [m/s]
     slide_force: float  # push_and_flip: horizontal push to the wall [N]
     offset: float  # contact height from the far face's middle [m]
+    # The first try pushes this times pivot_force (flip.weak_first_push_share; retries push
+    # as usual): below 1, a first press too weak to tip the item.
+    first_push_scale: float = 1.0
 
 
 class FlipPlan:
@@ -149,6 +154,8 @@ class FlipPlan:
         """The push into the face [N] (a person pushes harder after each failed try) and the
         hand's lead up the face [m] for a drag that lifts the item within what friction holds."""
         push = self._style.pivot_force * (1.0 + RETRY_PUSH_GAIN * retries)
+        if retries == 0:
+            push *= self._style.first_push_scale
         drag = min(0.8 * self._mu * push, max(4.0 * lift_force(self._item), 2.0))
         return push, drag / PIVOT_STIFFNESS
 
@@ -323,6 +330,13 @@ def lift_force(item: ItemSpec) -> float:
     return pivot_weight_torque(item) / -far_top_edge(item)[0]
 
 
+def least_lifting_push(item: ItemSpec) -> float:
+    """The push into the far face whose friction just holds the lift (lift_force) [N]: a
+    weaker push cannot tip the item."""
+    mu = 2.0 * item.mu * FINGER_MU / (item.mu + FINGER_MU)
+    return lift_force(item) / mu
+
+
 def draw_style(rng: np.random.Generator, item: ItemSpec, config, *,
                light_fixture: bool = False) -> FlipStyle:
     """A person's variation, drawn uniformly from the config's ranges, within what suits the
@@ -330,8 +344,8 @@ def draw_style(rng: np.random.Generator, item: ItemSpec, config, *,
     lift), at most what a thin item takes before the soft finger tip rolls over its edge; on
     a light fixture (which a firm push slides away) the person pushes at the low end."""
     lo, hi = config.pivot_force
-    mu = 2.0 * item.mu * FINGER_MU / (item.mu + FINGER_MU)
-    lo = max(lo, (LIGHT_FIXTURE_MARGIN if light_fixture else LIFT_MARGIN) * lift_force(item) / mu)
+    margin = LIGHT_FIXTURE_MARGIN if light_fixture else LIFT_MARGIN
+    lo = max(lo, margin * least_lifting_push(item))
     hi = max(lo, min(hi, THIN_FORCE_PER_M * item.thickness))
     if light_fixture:
         hi = min(hi, lo + 0.5)
