@@ -22,6 +22,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -29,6 +30,9 @@ import torch
 from acp_drake.cli import UserErrorParser, exit_on_user_error, write_atomically
 from acp_drake.errors import UserError
 from acp_drake.policy.config import TASK_ARMS, VARIANTS, PolicyConfig, load_policy_config
+
+if TYPE_CHECKING:
+    from acp_drake.policy.acp_policy import ACPPolicy
 
 CHECKPOINT = "checkpoints/latest.pt"
 FINAL = "policy.pt"
@@ -150,7 +154,7 @@ def _check_resumable(record: dict, config: PolicyConfig, info: dict) -> None:
         raise UserError("--resume: the configuration differs from the checkpoint's")
 
 
-def initial_policy(path: Path, config: PolicyConfig) -> tuple[object, dict]:
+def initial_policy(path: Path, config: PolicyConfig) -> tuple[ACPPolicy, dict]:
     """The policy that `--init-from` starts from (its inference weights, normaliser included)
     and a record of its file; UserError unless its configuration is `config` but for the
     training and execution settings, which the fine-tuning may change."""
