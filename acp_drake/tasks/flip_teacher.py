@@ -147,7 +147,7 @@ class FlipPlan:
         self._release_rest_time = release_rest_time
         self._on = on_force
         self._R_tool = np.asarray(tool_rotation, dtype=float)
-        self._mu = 2.0 * item.mu * FINGER_MU / (item.mu + FINGER_MU)
+        self._mu = finger_friction(item)
         self._lost_at = None if lost_at is None else np.asarray(lost_at, dtype=float)
 
     def _push_and_lead(self, retries: float) -> tuple[float, float]:
@@ -330,11 +330,15 @@ def lift_force(item: ItemSpec) -> float:
     return pivot_weight_torque(item) / -far_top_edge(item)[0]
 
 
+def finger_friction(item: ItemSpec) -> float:
+    """The finger-item friction coefficient (Drake combines two as 2 mu1 mu2 / (mu1 + mu2))."""
+    return 2.0 * item.mu * FINGER_MU / (item.mu + FINGER_MU)
+
+
 def least_lifting_push(item: ItemSpec) -> float:
     """The push into the far face whose friction just holds the lift (lift_force) [N]: a
     weaker push cannot tip the item."""
-    mu = 2.0 * item.mu * FINGER_MU / (item.mu + FINGER_MU)
-    return lift_force(item) / mu
+    return lift_force(item) / finger_friction(item)
 
 
 def draw_style(rng: np.random.Generator, item: ItemSpec, config, *,
