@@ -1,6 +1,7 @@
 """Inference latency (one re-plan) and training throughput of the policy variants on this CPU.
 
     python bench/bench_policy.py [--task wipe|flip] [--repeats 20] [--threads N] [--no-paper]
+        [--plan-samples N]
 
 One re-plan is `predict_action` on one observation: the image, force and pose encoders, the
 fusion layer and the whole DDIM loop, then the decoding to world waypoints. As in the
@@ -11,7 +12,9 @@ other jobs. It is timed for the
 default (CPU-sized) configuration and the paper-sized one (CLIP ViT-B/16 at 224 px, U-Net
 [256, 512, 1024], 16 DDIM steps) with random weights, which cost the same as trained ones.
 Training throughput is samples per second of forward, backward, AdamW and EMA steps.
-Target: a default re-plan within 100 ms on the development machine's 2 cores.
+Target: a default re-plan within 100 ms on the development machine's 2 cores. With
+`--plan-samples N` each re-plan samples N plans in one DDIM batch and picks one (the execution
+setting `plan_samples`).
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import time
 import numpy as np
 import torch
 
+from acp_drake.cli import exit_on_user_error
 from acp_drake.policy.acp_policy import ACPPolicy
 from acp_drake.policy.config import VARIANTS, PolicyConfig
 from acp_drake.policy.features import model_inputs
@@ -120,6 +124,7 @@ def train_throughput(config: PolicyConfig, batch_size: int, steps: int) -> float
     return batch_size / (median / 1e3)
 
 
+@exit_on_user_error
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default="wipe", choices=("wipe", "flip"))
@@ -129,15 +134,19 @@ def main() -> None:
     parser.add_argument("--no-paper", action="store_true", help="skip the paper-sized config")
     parser.add_argument("--train-batch", type=int, default=32)
     parser.add_argument("--train-steps", type=int, default=5)
+    parser.add_argument("--plan-samples", type=int, default=1,
+                        help="plans sampled per re-plan (the execution setting plan_samples)")
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
-    print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, torch "
-          f"{torch.__version__}, {torch.get_num_threads()} threads, load average "
-          f"{os.getloadavg()[0]:.2f}; task {args.task}")
     configs = {"default": PolicyConfig().for_task(args.task)}
     if not args.no_paper:
         configs["paper"] = PolicyConfig.paper(args.task)
+    configs = {name: dc.replace(c, plan_samples=args.plan_samples).validate()
+               for name, c in configs.items()}
+    print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, torch "
+          f"{torch.__version__}, {torch.get_num_threads()} threads, load average "
+          f"{os.getloadavg()[0]:.2f}; task {args.task}, {args.plan_samples} plan(s) per re-plan")
     print("config   variant    re-plan median  p95      CPU time  cold      encoders  "
           "U-Net step  DDIM steps  params  train samples/s")
     for name, base in configs.items():

@@ -67,10 +67,12 @@ def test_execution_settings_are_written_into_the_exported_config(tmp_path):
     source, exported = tmp_path / "policy.pt", tmp_path / "force.pt"
     save_checkpoint(source, ACPPolicy(tiny_config("acp", "flip")), final=True)
     main([str(source), str(exported), "--execution_text",
-          "{waypoint_interpolation: force, crossfade_steps: 2}"])
+          "{waypoint_interpolation: force, crossfade_steps: 2, plan_samples: 4, "
+          "plan_selection: consensus}"])
     loaded = load_policy(exported)
     assert loaded.config.waypoint_interpolation == "force"
     assert loaded.config.crossfade_steps == 2
+    assert (loaded.config.plan_samples, loaded.config.plan_selection) == (4, "consensus")
     assert load_policy(source).config.waypoint_interpolation == "pose"  # the source unchanged
 
 
@@ -78,6 +80,7 @@ def test_execution_settings_are_written_into_the_exported_config(tmp_path):
     ("{horizon: 8}", "horizon cannot be changed after training"),
     ("{crossfade_steps: 99}", "crossfade_steps must be in"),
     ("{waypoint_interpolation: cubic}", "waypoint_interpolation must be"),
+    ("{plan_samples: 0}", "plan_samples must be >= 1"),
     ("[1", "is not YAML"),
     ("3", "must be a mapping"),
 ])

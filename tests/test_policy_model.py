@@ -398,6 +398,41 @@ def test_reseeded_sampling_repeats_and_another_seed_differs():
     assert not np.array_equal(plans[0][0], plans[2][0])
 
 
+def test_sampled_plans_are_chosen_by_coherence_or_consensus():
+    from acp_drake.policy.acp_policy import ACPPolicy
+    from acp_drake.policy.features import model_inputs
+    from acp_drake.policy.plan_selection import plan_positions
+
+    config = dc.replace(tiny_config("acp", "flip"), plan_samples=4)
+    policy = ACPPolicy(config).eval()
+    obs = random_obs(config, np.random.default_rng(6))
+    batch = {k: torch.from_numpy(v)[None] for k, v in model_inputs(obs, config).items()}
+    actions = policy.sample(batch, generator=torch.Generator().manual_seed(0),
+                            samples_per_observation=4)
+    assert actions.shape == (4, config.horizon, config.action_dim)
+    candidates = [policy._decode(a.double().numpy(), obs["poses"]) for a in actions]
+    assert not np.allclose(candidates[0]["reference_pose"], candidates[1]["reference_pose"])
+    for candidate in candidates:  # each is chosen when it continues the old plan
+        previous = {key: candidate[key][:, :8] for key in ("reference_pose", "virtual_target")}
+        got = policy.predict_action({**obs, "previous_plan": previous},
+                                    generator=torch.Generator().manual_seed(0))
+        assert np.allclose(got["reference_pose"], candidate["reference_pose"], atol=1e-6)
+        assert np.allclose(got["stiffness"], candidate["stiffness"], rtol=1e-5)
+    points = np.stack([plan_positions(c["reference_pose"], c["virtual_target"])
+                       for c in candidates])
+    gaps = np.linalg.norm(points[:, None] - points[None], axis=-1).mean(axis=(2, 3, 4))
+    medoid = int(np.argmin(gaps.sum(axis=1)))
+    for selection in ("coherent", "consensus"):  # no old plan: the medoid either way
+        policy.config = dc.replace(config, plan_selection=selection)
+        got = policy.predict_action(obs, generator=torch.Generator().manual_seed(0))
+        assert np.allclose(got["reference_pose"], candidates[medoid]["reference_pose"],
+                           atol=1e-6)
+    with pytest.raises(UserError, match="plan_samples"):
+        dc.replace(config, plan_samples=0).validate()
+    with pytest.raises(UserError, match="plan_selection"):
+        dc.replace(config, plan_selection="best").validate()
+
+
 def test_virtual_target_encodings_hold_the_offset_and_the_force():
     # A virtual target 4 mm along the reference's tool z, at k = 800 N/m: "offset" holds the
     # offset in the reference frame, "force" the spring force k d = 3.2 N, whatever the

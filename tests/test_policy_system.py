@@ -139,6 +139,25 @@ def test_executes_a_plan_and_replans_at_the_configured_step():
     assert np.allclose(first["poses"][0, :, 0], 0.5)
 
 
+def test_a_replan_sees_what_the_replaced_plan_still_commands():
+    fake = FakePolicy()
+    system = PolicySystem(fake, arm_names=["arm"], execute_steps=5, image_size=(32, 32),
+                          tick_offset=0.0)
+    simulator, _, _ = build(system, 6 * 30 * 17)
+    outputs(system, simulator, 1.05)  # plans at 0, 0.5 and 1.0 s
+    assert "previous_plan" not in fake.observations[0]
+    previous = fake.observations[1]["previous_plan"]
+    # The first plan, made at 0 s from x = 0.5, has waypoint j at 0.5 + 0.01 j and 0.1 j s:
+    # the re-plan at 0.5 s gets its waypoints 6..16, at the new plan's times 0.6..1.6 s.
+    assert previous["reference_pose"].shape == previous["virtual_target"].shape == (1, 11, 7)
+    assert np.allclose(previous["reference_pose"][0, :, 0], 0.5 + 0.01 * np.arange(6, 17))
+    assert np.allclose(previous["virtual_target"][0, :, 2], 0.19)
+    # The second plan starts at the command it took over (0.55) and adds its own waypoints
+    # from the pose observed at 0.5 s (0.55 + 0.01 j).
+    again = fake.observations[2]["previous_plan"]["reference_pose"]
+    assert np.allclose(again[0, :, 0], 0.55 + 0.01 * np.arange(6, 17))
+
+
 def test_a_strided_image_history_keeps_every_tick_and_shows_every_stride_th():
     fake = FakePolicy()
     system = PolicySystem(fake, arm_names=["arm"], execute_steps=4, image_size=(32, 32),

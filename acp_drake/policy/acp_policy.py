@@ -26,6 +26,7 @@ from acp_drake.policy.features import model_inputs
 from acp_drake.policy.model.conditional_unet1d import ConditionalUnet1D
 from acp_drake.policy.model.obs_encoder import ObservationEncoder
 from acp_drake.policy.normalizer import Normalizer
+from acp_drake.policy.plan_selection import select_plan
 
 
 class ACPPolicy(nn.Module):
@@ -154,10 +155,13 @@ class ACPPolicy(nn.Module):
     @torch.no_grad()
     def sample(self, batch: dict[str, torch.Tensor], generator: torch.Generator | None = None,
                num_inference_steps: int | None = None,
-               image_tokens: list[torch.Tensor] | None = None) -> torch.Tensor:
-        """Unnormalised actions (B, horizon, action_dim) by DDIM from Gaussian noise."""
+               image_tokens: list[torch.Tensor] | None = None,
+               samples_per_observation: int = 1) -> torch.Tensor:
+        """Unnormalised actions (B * samples_per_observation, horizon, action_dim) by DDIM from
+        Gaussian noise; each observation's samples are consecutive and share its encoding."""
         cfg = self.config
-        cond = self._condition(batch, image_tokens)
+        cond = self._condition(batch, image_tokens).repeat_interleave(samples_per_observation,
+                                                                       dim=0)
         x = torch.randn((cond.shape[0], cfg.horizon, cfg.action_dim), generator=generator,
                         device=cond.device)
         scheduler = self.sample_scheduler
@@ -172,7 +176,12 @@ class ACPPolicy(nn.Module):
                        ) -> dict[str, np.ndarray]:
         """One raw observation (see acp_drake.policy.features) -> world `reference_pose`
         (arms, H, 7), `virtual_target` (arms, H, 7) and `stiffness` k (arms, H) [N/m]; the
-        baselines return the reference as virtual target and their uniform k."""
+        baselines return the reference as virtual target and their uniform k.
+
+        With config.plan_samples > 1 it samples that many plans and returns the one that
+        config.plan_selection picks (acp_drake.policy.plan_selection), reading the replaced
+        plan from obs['previous_plan'] ({'reference_pose', 'virtual_target'}: (arms, m, 7) at
+        the times of the first m new waypoints) where the caller gives it."""
         cfg = self.config
         inputs = model_inputs(obs, cfg)
         device = self.device
@@ -183,11 +192,22 @@ class ACPPolicy(nn.Module):
             tokens = (self._cached_image_tokens(torch.from_numpy(inputs["image"])[None])
                       if self.obs_encoder.images else None)
             generator = self._generator if generator is None else generator
-            action = self.sample(batch, generator=generator,
-                                 image_tokens=tokens)[0].double().cpu().numpy()
+            actions = self.sample(batch, generator=generator, image_tokens=tokens,
+                                  samples_per_observation=cfg.plan_samples
+                                  ).double().cpu().numpy()
         finally:
             self.train(was_training)
         poses = np.asarray(obs["poses"], dtype=float)
+        plans = [self._decode(action, poses) for action in actions]
+        if len(plans) == 1:
+            return plans[0]
+        stacked = {key: np.stack([plan[key] for plan in plans]) for key in plans[0]}
+        return plans[select_plan(stacked, cfg.plan_selection, obs.get("previous_plan"))]
+
+    def _decode(self, action: np.ndarray, poses: np.ndarray) -> dict[str, np.ndarray]:
+        """One sampled plan (horizon, action_dim) as world waypoints per arm, from the
+        observed poses (arms, T, 7)."""
+        cfg = self.config
         per_arm = action.reshape(cfg.horizon, cfg.n_arms, cfg.action_dim_per_arm)
         decoded = [decode_actions(per_arm[:, i], poses[i, -1], cfg.uniform_stiffness,
                                   cfg.virtual_target_encoding) for i in range(cfg.n_arms)]

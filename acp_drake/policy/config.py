@@ -17,6 +17,7 @@ from acp_drake.errors import UserError
 from acp_drake.learning.spectrogram import SpectrogramConfig
 from acp_drake.policy.actions import VIRTUAL_TARGET_ENCODINGS
 from acp_drake.policy.interpolation import WAYPOINT_INTERPOLATIONS
+from acp_drake.policy.plan_selection import PLAN_SELECTIONS
 
 VARIANTS = ("acp", "acp_conv", "stiff", "compliant")
 IMAGE_ENCODERS = ("resnet18_gn", "small_cnn", "clip_vit")
@@ -28,7 +29,7 @@ TASK_ARMS = {"wipe": 2, "flip": 1}
 BASELINE_STIFFNESS = {"stiff": 5000.0, "compliant": 500.0}
 # How a trained network's plans are executed: these can change after training.
 EXECUTION_FIELDS = ("execute_steps", "num_inference_steps", "waypoint_interpolation",
-                    "crossfade_steps")
+                    "crossfade_steps", "plan_samples", "plan_selection")
 
 
 @dc.dataclass
@@ -99,6 +100,12 @@ class PolicyConfig:
     waypoint_interpolation: str = "pose"
     # Waypoints over which a new plan is cross-faded from the one it replaces (0: at once).
     crossfade_steps: int = 0
+    # Plans sampled at each re-plan, of which one is executed (acp_drake.policy.
+    # plan_selection): "coherent", the one nearest the plan it replaces (backward coherence),
+    # or "consensus", the one nearest the others. 1, the paper's and the default, samples one.
+    # Checkpoints saved before these fields existed are 1.
+    plan_samples: int = 1
+    plan_selection: str = "coherent"
     obs_dt: float = 0.1  # observation and waypoint spacing [s] (10 Hz)
     n_obs_images: int = 2  # frames at t, t - image_stride obs_dt, ...
     # Ticks between the frames of the image history: 1 (the authors') gives frames 0.1 s
@@ -246,6 +253,9 @@ class PolicyConfig:
             (0 <= self.crossfade_steps <= self.horizon, "crossfade_steps must be in [0, horizon]"),
             (self.waypoint_interpolation in WAYPOINT_INTERPOLATIONS,
              f"waypoint_interpolation must be one of {WAYPOINT_INTERPOLATIONS}"),
+            (self.plan_samples >= 1, "plan_samples must be >= 1"),
+            (self.plan_selection in PLAN_SELECTIONS,
+             f"plan_selection must be one of {PLAN_SELECTIONS}"),
             (self.n_arms > 0 and self.n_cameras >= 0, "n_arms must be > 0, n_cameras >= 0"),
             (self.n_obs_images >= 1 and self.n_obs_poses >= 1, "need at least one image and "
                                                                "one pose of history"),

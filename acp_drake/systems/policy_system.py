@@ -13,7 +13,9 @@ interpolation): "pose" (the authors') interpolates the reference pose and the vi
 (position linearly, orientation by slerp) from the last waypoint to the next and holds the k of
 the waypoint being approached; "force" interpolates the reference pose, k geometrically and the
 spring force k (virtual - reference) linearly, so that the commanded force stays between the
-two waypoints'. The outputs are what `ComplianceDecoder` takes (REFERENCE.md section 2).
+two waypoints'. The outputs are what `ComplianceDecoder` takes (REFERENCE.md section 2). A
+re-plan's observation also carries what the replaced plan still commands over the new plan's
+first waypoints ('previous_plan'), for a policy that chooses among sampled plans by it.
 """
 
 from __future__ import annotations
@@ -60,10 +62,12 @@ class PolicySystem(LeafSystem):
     """Runs `policy.predict_action(obs) -> dict` in the diagram (see the module doc).
 
     `obs` is {'images': (cameras, n_obs_images, H, W, 3) uint8, 'poses': (arms, n_obs_poses, 7),
-    'force': (arms, *force_shape) or (arms, wrench_buffer_size, 6)}, oldest first; the policy
-    returns world 'reference_pose' (arms, H, 7), 'virtual_target' (arms, H, 7) and 'stiffness'
-    (arms, H) for the waypoints period, 2 period, ... after the tick. Any object with that method
-    works (tests use a fake); `from_policy` builds one for a trained ACPPolicy.
+    'force': (arms, *force_shape) or (arms, wrench_buffer_size, 6)}, oldest first, and from
+    the second plan on 'previous_plan' ({'reference_pose', 'virtual_target'}: (arms, m, 7));
+    the policy returns world 'reference_pose' (arms, H, 7), 'virtual_target' (arms, H, 7) and
+    'stiffness' (arms, H) for the waypoints period, 2 period, ... after the tick. Any object
+    with that method works (tests use a fake); `from_policy` builds one for a trained
+    ACPPolicy.
 
     Input ports, per camera c and arm a (names from `camera_names`, `arm_names`):
       {c}_color_image: ImageRgba8U (an RgbdSensor's color_image);
@@ -216,6 +220,8 @@ class PolicySystem(LeafSystem):
         if self._forces:
             obs["force"] = np.stack([np.asarray(p.Eval(context)).reshape(self._force_shape)
                                      for p in self._forces])
+        if old.plans > 0:
+            obs["previous_plan"] = self._remaining(old, t)
         plan = self._policy.predict_action(obs)
         ref = np.asarray(plan["reference_pose"], dtype=float)
         virt = np.asarray(plan["virtual_target"], dtype=float)
@@ -233,6 +239,18 @@ class PolicySystem(LeafSystem):
                           reference=np.concatenate([start_ref[:, None], ref], axis=1),
                           virtual=np.concatenate([start_virt[:, None], virt], axis=1),
                           stiffness=np.concatenate([start_k[:, None], k], axis=1))
+
+    def _remaining(self, old: _Memory, t: float) -> dict[str, np.ndarray]:
+        """The replaced plan's reference poses and virtual targets (arms, m, 7) at the times
+        t + period, ..., t + m period of the new plan's first waypoints that it still covers
+        (m = horizon - execute_steps when re-planning on time)."""
+        end = old.plan_time + (old.reference.shape[1] - 1) * self.period
+        m = max(0, int(np.floor((end - t) / self.period + 1e-6)))
+        commands = [self._command(old, t + j * self.period) for j in range(1, m + 1)]
+        arms = len(self.arm_names)
+        return {key: (np.stack([c[i] for c in commands], axis=1) if commands
+                      else np.zeros((arms, 0, 7)))
+                for i, key in enumerate(("reference_pose", "virtual_target"))}
 
     def _crossfade(self, old: _Memory, t: float, ref: np.ndarray, virt: np.ndarray,
                    k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
