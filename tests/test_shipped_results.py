@@ -1,6 +1,6 @@
-"""The results files behind the README's tables (results/<task>.json, and the wiping rerun on
-a second machine): made by the shipped checkpoints, complete, on seeds none of them trained
-on, and their table is what the trials give."""
+"""The results files behind the README's tables (results/<task>.json): made by the shipped
+checkpoints, complete, on seeds none of them trained on, and their table is what the trials
+give."""
 
 from __future__ import annotations
 
@@ -15,11 +15,8 @@ from acp_drake.policy.checkpoint import load_checkpoint
 from acp_drake.policy.config import VARIANTS
 from acp_drake.policy.shipped import REPO_ROOT, shipped_policy_path
 
-# (task, file, the variants it evaluated); the rerun: README "Reproducible on one machine"
-RESULTS_FILES = [("flip", "flip.json", VARIANTS), ("wipe", "wipe.json", VARIANTS),
-                 ("wipe", "wipe_rerun.json", VARIANTS)]
-# The files made since results files record their machine.
-WITH_MACHINE = ["flip.json", "wipe_rerun.json"]
+# (task, file, the variants it evaluated)
+RESULTS_FILES = [("flip", "flip.json", VARIANTS), ("wipe", "wipe.json", VARIANTS)]
 
 
 @pytest.fixture(params=RESULTS_FILES, ids=[name for _, name, _ in RESULTS_FILES])
@@ -61,7 +58,6 @@ def test_the_table_is_what_the_trials_give(shipped):
     assert results["table"] == aggregate(results["trials"])
 
 
-def test_the_newer_files_say_where_they_ran():
-    for name in WITH_MACHINE:
-        machine = read_results(REPO_ROOT / "results" / name)["machine"]
-        assert machine["cpu_capability"] and machine["torch"], name
+def test_the_files_say_where_they_ran(shipped):
+    _, results, _ = shipped
+    assert results["machine"]["cpu_capability"] and results["machine"]["torch"]

@@ -22,6 +22,11 @@ prediction_type: sample
 # both waypoints' forces wherever k rose.
 waypoint_interpolation: force
 crossfade_steps: 3
+# Eight plans drawn per re-plan and the one that continues the replaced plan executed
+# (Bidirectional Decoding's backward coherence; README "In the diagram"): chosen on the
+# validation seeds, 21 of 40 and 20 of 40 fresh ones against 15 and 12 with one plan.
+plan_samples: 8
+plan_selection: coherent
 train:
   epochs: 15  # 4365 steps; the validation loss is flat from epoch 11
   batch_size: 32
