@@ -396,6 +396,9 @@ def test_reseeded_sampling_repeats_and_another_seed_differs():
     assert np.array_equal(plans[0][0], plans[1][0]) and np.array_equal(plans[0][1], plans[1][1])
     assert not np.array_equal(plans[0][0], plans[0][1])  # the noise moves on between plans
     assert not np.array_equal(plans[0][0], plans[2][0])
+    policy.config = dc.replace(config, sampling_seed_offset=1)  # seed 3 now samples as 4 did
+    policy.reseed(3)
+    assert np.array_equal(policy.predict_action(obs)["reference_pose"], plans[2][0])
 
 
 def test_sampled_plans_are_chosen_by_coherence_or_consensus():

@@ -60,9 +60,11 @@ class ACPPolicy(nn.Module):
         self._generator: torch.Generator | None = None
 
     def reseed(self, seed: int) -> None:
-        """Seed the noise of every later predict_action without its own generator, so that an
-        episode's plans are a function of its seed (the PolicySystem reseeds at initialisation)."""
-        self._generator = torch.Generator(device=self.device).manual_seed(int(seed))
+        """Seed the noise of every later predict_action without its own generator with `seed`
+        plus config.sampling_seed_offset, so that an episode's plans are a function of its seed
+        (the PolicySystem reseeds at initialisation)."""
+        self._generator = torch.Generator(device=self.device).manual_seed(
+            int(seed) + int(self.config.sampling_seed_offset))
 
     @property
     def device(self) -> torch.device:

@@ -29,7 +29,7 @@ TASK_ARMS = {"wipe": 2, "flip": 1}
 BASELINE_STIFFNESS = {"stiff": 5000.0, "compliant": 500.0}
 # How a trained network's plans are executed: these can change after training.
 EXECUTION_FIELDS = ("execute_steps", "num_inference_steps", "waypoint_interpolation",
-                    "crossfade_steps", "plan_samples", "plan_selection")
+                    "crossfade_steps", "plan_samples", "plan_selection", "sampling_seed_offset")
 
 
 @dc.dataclass
@@ -102,10 +102,15 @@ class PolicyConfig:
     crossfade_steps: int = 0
     # Plans sampled at each re-plan, of which one is executed (acp_drake.policy.
     # plan_selection): "coherent", the one nearest the plan it replaces (backward coherence),
-    # or "consensus", the one nearest the others. 1, the paper's and the default, samples one.
+    # "consensus", the one nearest the others, or "coherent_consensus", the least sum of the
+    # two. 1, the paper's and the default, samples one.
     # Checkpoints saved before these fields existed are 1.
     plan_samples: int = 1
     plan_selection: str = "coherent"
+    # Added to the episode seed that seeds the sampling noise (ACPPolicy.reseed): another
+    # offset draws other plans in the same scene, which measures what the sampler's chance
+    # alone changes. Checkpoints saved before this field existed are 0.
+    sampling_seed_offset: int = 0
     obs_dt: float = 0.1  # observation and waypoint spacing [s] (10 Hz)
     n_obs_images: int = 2  # frames at t, t - image_stride obs_dt, ...
     # Ticks between the frames of the image history: 1 (the authors') gives frames 0.1 s
@@ -254,6 +259,7 @@ class PolicyConfig:
             (self.waypoint_interpolation in WAYPOINT_INTERPOLATIONS,
              f"waypoint_interpolation must be one of {WAYPOINT_INTERPOLATIONS}"),
             (self.plan_samples >= 1, "plan_samples must be >= 1"),
+            (self.sampling_seed_offset >= 0, "sampling_seed_offset must be >= 0"),
             (self.plan_selection in PLAN_SELECTIONS,
              f"plan_selection must be one of {PLAN_SELECTIONS}"),
             (self.n_arms > 0 and self.n_cameras >= 0, "n_arms must be > 0, n_cameras >= 0"),
