@@ -27,28 +27,37 @@ def plan_positions(reference: NDArray, virtual: NDArray) -> NDArray[np.float64]:
     return np.stack([np.asarray(reference)[..., :3], np.asarray(virtual)[..., :3]], axis=-2)
 
 
+def _summed_gaps(points: NDArray) -> NDArray[np.float64]:
+    """(N,) each candidate's mean waypoint distance to every other, summed over the others."""
+    gaps = np.linalg.norm(points[:, None] - points[None], axis=-1)  # (N, N, arms, H, 2)
+    return gaps.reshape(len(points), len(points), -1).mean(axis=-1).sum(axis=1)
+
+
+def _coherence_gaps(points: NDArray, previous: NDArray) -> NDArray[np.float64]:
+    """(N,) each candidate's mean distance to the previous plan (arms, m, 2, 3) over its first
+    m waypoints."""
+    m = previous.shape[1]
+    if m > points.shape[2]:
+        raise ValueError(f"the previous plan covers {m} waypoints, more than the horizon "
+                         f"{points.shape[2]}")
+    gaps = np.linalg.norm(points[:, :, :m] - previous[None], axis=-1)  # (N, arms, m, 2)
+    return gaps.reshape(len(points), -1).mean(axis=1)
+
+
 def consensus_index(candidates: NDArray) -> int:
     """Index of the candidate (N, arms, H, 2, 3) with the least summed mean waypoint distance
     to the others (the first among equals)."""
-    points = np.asarray(candidates, dtype=float)
-    gaps = np.linalg.norm(points[:, None] - points[None], axis=-1)  # (N, N, arms, H, 2)
-    return int(np.argmin(gaps.reshape(len(points), len(points), -1).mean(axis=-1).sum(axis=1)))
+    return int(np.argmin(_summed_gaps(np.asarray(candidates, dtype=float))))
 
 
 def coherent_index(candidates: NDArray, previous: NDArray) -> int:
     """Index of the candidate (N, arms, H, 2, 3) whose first m waypoints lie nearest, on
     average, the previous plan's positions at the same times (arms, m, 2, 3), m <= H; with
     m = 0 the consensus candidate."""
-    points = np.asarray(candidates, dtype=float)
-    previous = np.asarray(previous, dtype=float)
-    m = previous.shape[1]
-    if m > points.shape[2]:
-        raise ValueError(f"the previous plan covers {m} waypoints, more than the horizon "
-                         f"{points.shape[2]}")
-    if m == 0:
+    points, previous = np.asarray(candidates, dtype=float), np.asarray(previous, dtype=float)
+    if previous.shape[1] == 0:
         return consensus_index(points)
-    gaps = np.linalg.norm(points[:, :, :m] - previous[None], axis=-1)  # (N, arms, m, 2)
-    return int(np.argmin(gaps.reshape(len(points), -1).mean(axis=1)))
+    return int(np.argmin(_coherence_gaps(points, previous)))
 
 
 def coherent_consensus_index(candidates: NDArray, previous: NDArray) -> int:
@@ -56,19 +65,11 @@ def coherent_consensus_index(candidates: NDArray, previous: NDArray) -> int:
     distance to the previous plan over the m waypoints both cover (arms, m, 2, 3) and its mean
     waypoint distance to the other candidates, averaged over them; with m = 0 the consensus
     candidate."""
-    points = np.asarray(candidates, dtype=float)
-    previous = np.asarray(previous, dtype=float)
-    m = previous.shape[1]
-    if m > points.shape[2]:
-        raise ValueError(f"the previous plan covers {m} waypoints, more than the horizon "
-                         f"{points.shape[2]}")
-    if m == 0:
+    points, previous = np.asarray(candidates, dtype=float), np.asarray(previous, dtype=float)
+    if previous.shape[1] == 0:
         return consensus_index(points)
-    n = len(points)
-    backward = np.linalg.norm(points[:, :, :m] - previous[None], axis=-1).reshape(n, -1)
-    pairwise = np.linalg.norm(points[:, None] - points[None], axis=-1).reshape(n, n, -1)
-    forward = pairwise.mean(axis=-1).sum(axis=1) / (n - 1)
-    return int(np.argmin(backward.mean(axis=1) + forward))
+    forward = _summed_gaps(points) / (len(points) - 1)
+    return int(np.argmin(_coherence_gaps(points, previous) + forward))
 
 
 def select_plan(plans: dict[str, NDArray], selection: str,
