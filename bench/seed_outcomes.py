@@ -8,7 +8,8 @@ ways on the same seeds. For the (scenario, seed) trials all runs share, it count
 the runs won each trial, beside the counts that independent runs at the pooled success rate
 would give (binomial): many trials won by none or by all say that their outcome is set by the
 trial, many split ones that it is set by chance. Per scenario the same counts, then the trials
-no run won, with each run's failure reason.
+no run won, with each run's failure reason. The files must share their setup, and a note says
+when they do not record one machine, as `python -m acp_drake.compare` checks and says.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from math import comb
 from pathlib import Path
 
 from acp_drake.cli import UserError, exit_on_user_error
+from acp_drake.compare import load_policies
 from acp_drake.evaluation.results_file import read_results
 from acp_drake.evaluation.table import failure_reason, format_columns
 
@@ -56,6 +58,7 @@ def main() -> None:
     args = parser.parse_args()
     if len(args.runs) < 2:
         raise UserError("give two or more runs")
+    _, note = load_policies(sorted({Path(spec.partition(":")[0]) for spec in args.runs}))
     runs = [run_trials(spec) for spec in args.runs]
     keys = sorted(set.intersection(*(set(run) for run in runs)))
     if not keys:
@@ -67,6 +70,8 @@ def main() -> None:
     rows = [header, (f"{len(keys)}", *(str(counts[c]) for c in range(n + 1))),
             ("binomial", *(f"{x:.1f}" for x in binomial_counts(n, len(keys), rate)))]
     print(f"{n} runs, {len(keys)} shared trials, pooled success rate {100 * rate:.1f} %")
+    if note:
+        print(note)
     print("\n".join(format_columns(rows)))
     print()
     scenario_rows = [("scenario", *header)]
