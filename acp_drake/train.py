@@ -305,6 +305,11 @@ def train(args) -> Path:
                      f"({share:.0%} of them)" if tc.force_swap_after_contact_s >= 0.0 else "")
             print(f"force swap: {tc.force_swap_prob:.0%} of the training samples{after} see one "
                   f"of {len(free_forces)} free-space force inputs", file=sys.stderr)
+        if tc.skip_deliberate_tries:
+            tries = sum(e.train_from > -math.inf for e in train_set.episodes + val_set.episodes)
+            print(f"deliberate tries: {train_set.skipped_samples + val_set.skipped_samples} "
+                  f"samples of {tries} episodes left out (those before each spoiled first try "
+                  f"was over)", file=sys.stderr)
         print(f"{config.variant} on {args.data}: {len(train_set)} train samples "
               f"({len(info['train_episodes'])} episodes), {len(val_set)} validation "
               f"({len(info['val_episodes'])}); {sum(p.numel() for p in policy.parameters()):,} "

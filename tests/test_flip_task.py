@@ -100,6 +100,18 @@ def test_teacher_flips_a_training_item():
     assert summary["rotation_deg"] > 70.0, summary
     assert summary["success"] and summary["failure"] is None, summary
     assert summary["fixture_displacement_m"] < 0.005
+    assert summary["first_retry_s"] is None  # flipped at the first try
+
+
+def test_a_retry_demonstration_records_when_the_teacher_first_backed_off():
+    def summary(duration: float) -> dict:
+        scenario = _scenario("train_items", 0, duration=duration)
+        scenario.flip.weak_first_push_share = 1.0
+        return run(scenario=scenario, progress=False)
+
+    retried = summary(6.0)
+    assert retried["first_retry_s"] is not None and 0.5 < retried["first_retry_s"] < 6.0
+    assert summary(retried["first_retry_s"] - 0.05)["first_retry_s"] is None
 
 
 def test_run_command_runs_the_flip_teacher(tmp_path):

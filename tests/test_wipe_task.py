@@ -405,7 +405,22 @@ def test_no_wipe_is_counted_before_the_sponge_touches_the_vase():
         "{policy: teacher, random_seed: 1005, simulation_duration: 1.4, "
         "wipe: {scenario: train, wiper_start_time: 1.5, camera: {enabled: false}}}"))
     summary = run(scenario=scenario, progress=False)
-    assert summary["wipes"] == 0
+    assert summary["wipes"] == 0 and summary["first_wipe_end_s"] is None
+
+
+def test_the_first_wipes_end_is_recorded_when_the_wipe_is_counted():
+    # A recovery demonstration (seed 50001): its cut-short first stroke touches the vase briefly
+    # at about 1.6 s; the wipe is counted once the contact has been off for the release time.
+    def summary(duration: float) -> dict:
+        scenario = load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml", scenario_text=(
+            f"{{policy: teacher, random_seed: 50001, simulation_duration: {duration}, "
+            "wipe: {scenario: train, short_first_stroke_share: 0.5, camera: {enabled: false}}}"))
+        return run(scenario=scenario, progress=False)
+
+    done = summary(2.4)
+    assert done["wipes"] >= 1 and 1.0 < done["first_wipe_end_s"] < 2.4
+    before = summary(done["first_wipe_end_s"] - 0.01)
+    assert before["first_wipe_end_s"] is None
 
 
 def test_the_teacher_presses_gently_where_its_push_would_tip_the_vase():

@@ -82,6 +82,12 @@ class TrainConfig:
     # episode's first contact (acp_drake.policy.contact_height.first_contact, any arm), so
     # that the force still says when a push begins; negative, the default: any sample.
     force_swap_after_contact_s: float = -1.0
+    # Leave out the samples of recovery and retry demonstrations (a first try spoiled on
+    # purpose: wipe.short_first_stroke_share, flip.weak_first_push_share) observed before that
+    # try was over (the episode's metrics.first_wipe_end_s or first_retry_s;
+    # acp_drake.policy.deliberate_tries), so that the policy learns the recovery and not the
+    # spoiled try. False, the default, trains on every sample.
+    skip_deliberate_tries: bool = False
 
 
 @dc.dataclass

@@ -16,6 +16,8 @@ Samples lie on the policy's 10 Hz grid of each episode, t = t0 + k obs_dt. One s
   force_swap_ok (only with `train.force_swap_prob` > 0): whether t lies at least
     `train.force_swap_after_contact_s` after the episode's first contact (any arm), or any t
     where that is negative: the samples whose force the augmentation may swap.
+With `train.skip_deliberate_tries`, a demonstration whose first try the teacher spoiled on
+purpose has no samples before that try was over (acp_drake.policy.deliberate_tries).
 Train and validation samples come from disjoint episodes (`split_episodes`).
 """
 
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +43,7 @@ from acp_drake.policy.contact_height import (
     first_contact,
     first_contact_height,
 )
+from acp_drake.policy.deliberate_tries import is_deliberate_try, recovery_start
 from acp_drake.policy.features import force_inputs, force_window
 
 FORMAT = "acp_drake.dataset"
@@ -67,6 +71,9 @@ class Episode:
     arms: list[ArmData]
     camera_time: list[NDArray[np.float64]]
     camera_rgb: list[NDArray[np.uint8]]  # (F, H, W, 3) per camera
+    # where training starts: recovery_start for a deliberate try, with
+    # train.skip_deliberate_tries; -inf (every sample) otherwise
+    train_from: float = -math.inf
 
 
 def open_store(path: str | Path, task: str | None = None):
@@ -187,7 +194,19 @@ def load_episode(root, name: str, config: PolicyConfig, need_labels: bool,
             raise UserError(f"{path}: {name} was recorded with camera mount {mount} and field "
                             f"of view {fov_deg} deg, the policy's are "
                             f"{list(config.camera_mount)} and {config.camera_fov_deg} deg")
-    return Episode(name=name, arms=arms, camera_time=times, camera_rgb=rgb)
+    attrs = dict(group.attrs)
+    train_from = -math.inf
+    if config.train.skip_deliberate_tries and is_deliberate_try(
+            attrs.get("objects", {}).get("teacher", {})):
+        train_from = recovery_start(attrs, f"{path}: {name}")
+    return Episode(name=name, arms=arms, camera_time=times, camera_rgb=rgb,
+                   train_from=train_from)
+
+
+def _joined(parts: list[NDArray], empty_shape: tuple[int, ...], dtype) -> NDArray:
+    """The per-episode arrays `parts` concatenated as `dtype`; an empty array of `empty_shape`
+    when there are none."""
+    return np.concatenate(parts).astype(dtype) if parts else np.zeros(empty_shape, dtype)
 
 
 def at_or_before(times: NDArray, queries: NDArray) -> NDArray[np.int64]:
@@ -206,10 +225,17 @@ class ACPDataset(torch.utils.data.Dataset):
         dt, cfg = config.obs_dt, config
         index, actions, poses, frames, wrench_end, heights = [], [], [], [], [], []
         since_contact = []
+        self.skipped_samples = 0  # left out as deliberate tries (train.skip_deliberate_tries)
         for e, episode in enumerate(episodes):
             lead = episode.arms[0].time
-            t = lead[0] + dt * np.arange(int(np.floor((lead[-1] - lead[0]) / dt + TIME_TOL)) + 1)
-            index.append(np.stack([np.full(len(t), e), np.arange(len(t))], axis=-1))
+            ticks = np.arange(int(np.floor((lead[-1] - lead[0]) / dt + TIME_TOL)) + 1)
+            kept = lead[0] + dt * ticks >= episode.train_from - TIME_TOL
+            self.skipped_samples += int((~kept).sum())
+            ticks = ticks[kept]
+            if len(ticks) == 0:
+                continue
+            t = lead[0] + dt * ticks
+            index.append(np.stack([np.full(len(t), e), ticks], axis=-1))
             past = t[:, None] - dt * np.arange(cfg.n_obs_poses)[::-1]
             future = np.minimum(t[:, None] + dt * np.arange(1, cfg.horizon + 1), lead[-1])
             arm_actions, arm_poses, arm_end = [], [], []
@@ -240,11 +266,13 @@ class ACPDataset(torch.utils.data.Dataset):
             frames.append(np.stack([at_or_before(ct, frame_t) for ct in episode.camera_time],
                                    axis=1) if episode.camera_time else
                           np.zeros((len(t), 0, cfg.n_obs_images), np.int64))
-        self._index = np.concatenate(index)
-        self.actions = np.concatenate(actions).astype(np.float32)  # (n, horizon, action_dim)
-        self.pose_features = np.concatenate(poses).astype(np.float32)  # (n, P)
-        self._frames = np.concatenate(frames)  # (n, cams, T_img)
-        self._wrench_end = np.concatenate(wrench_end)  # (n, arms)
+        # No samples at all (no episodes, or every one left out) gives an empty dataset.
+        self._index = _joined(index, (0, 2), np.int64)
+        # (n, horizon, action_dim)
+        self.actions = _joined(actions, (0, cfg.horizon, cfg.action_dim), np.float32)
+        self.pose_features = _joined(poses, (0, 0), np.float32)  # (n, P)
+        self._frames = _joined(frames, (0, cfg.n_cameras, cfg.n_obs_images), np.int64)
+        self._wrench_end = _joined(wrench_end, (0, cfg.n_arms), np.int64)  # (n, arms)
         # (n, 2): the auxiliary contact-height target [m] and whether it applies
         self.contact_height = (np.concatenate(heights).astype(np.float32) if heights
                                else None)

@@ -28,7 +28,8 @@ class MarkCleaner(LeafSystem):
     Input ports: contact_results, body_poses, body_spatial_velocities (the plant's),
     wrench_world (the wiping arm's compensated sensor wrench).
     Output ports: dirty (n_cells flags, 1 = dirty, the grid's row-major order), wipes (1: the
-    number of completed strokes; a stroke in progress counts once it ends), in_contact (1).
+    number of completed strokes; a stroke in progress counts once it ends), in_contact (1),
+    first_wipe_end (1: the time [s] the first stroke was counted as ended; -1 before).
     """
 
     def __init__(self, mark: MarkGrid, *, sponge_geometries: list[GeometryId],
@@ -52,15 +53,17 @@ class MarkCleaner(LeafSystem):
         self._wrench = self.DeclareVectorInputPort("wrench_world", 6)
         self._n = int(mark.dirty.size)
         self._release_time = release_time
-        # State: dirty flags, wipes, in_contact, time the contact force fell below off_force.
+        # State: dirty flags, wipes, in_contact, time the contact force fell below off_force,
+        # time the first wipe was counted.
         self._state = self.DeclareDiscreteState(
-            np.concatenate([mark.dirty.ravel().astype(float), [0.0, 0.0, -1.0]]))
+            np.concatenate([mark.dirty.ravel().astype(float), [0.0, 0.0, -1.0, -1.0]]))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         tickets = {self.discrete_state_ticket(self._state)}
         n = self._n
         self.DeclareVectorOutputPort("dirty", n, self._slice(0, n), tickets)
         self.DeclareVectorOutputPort("wipes", 1, self._slice(n, n + 1), tickets)
         self.DeclareVectorOutputPort("in_contact", 1, self._slice(n + 1, n + 2), tickets)
+        self.DeclareVectorOutputPort("first_wipe_end", 1, self._slice(n + 3, n + 4), tickets)
 
     @property
     def mark(self) -> MarkGrid:
@@ -88,6 +91,8 @@ class MarkCleaner(LeafSystem):
                 state[n + 2] = t  # the release starts
             elif t - state[n + 2] >= self._release_time:
                 state[n + 1], state[n + 2] = 0.0, -1.0
+                if state[n] == 0.0:
+                    state[n + 3] = t
                 state[n] += 1.0
         elif in_contact:
             state[n + 2] = -1.0

@@ -131,6 +131,7 @@ class FlipEpisode:
     rotation_deg: float = 0.0
     max_rotation_deg: float = 0.0
     last_progress_time: float = 0.0
+    first_retry_time: float | None = None  # when the teacher first backed off to try again
     done: TeacherDoneWatch | None = None  # None when a policy drives the arm
     outcome: OutcomeWatch | None = None  # None when the teacher drives the arm
     _progress_mark: float = 0.0
@@ -164,6 +165,11 @@ class FlipEpisode:
         if self.max_rotation_deg >= self._progress_mark + PROGRESS_DEG:
             self._progress_mark = self.max_rotation_deg
             self.last_progress_time = root.get_time()
+        if self.hand is not None and self.first_retry_time is None:
+            state = self.hand.GetOutputPort("plan_state").Eval(
+                self.hand.GetMyContextFromRoot(root))
+            if state[FlipPlan.RETRIES] >= 1:
+                self.first_retry_time = root.get_time()
 
     def summarize(self, root: Context) -> dict:
         """The flipping metrics and the success rule (the item stands flipped at the end).
@@ -213,8 +219,11 @@ class FlipEpisode:
             "failure": failure,
         }
         if self.hand is not None:  # the teacher's style of this episode
+            # first_retry_s: when the teacher first backed off from a lost item to try again
+            # (None: never), where a retry demonstration's weak first push is over
             summary.update(teacher_force_N=self.scene.style.pivot_force,
-                           teacher_speed_mps=self.scene.style.pivot_speed)
+                           teacher_speed_mps=self.scene.style.pivot_speed,
+                           first_retry_s=self.first_retry_time)
         return summary
 
 

@@ -109,6 +109,8 @@ class WipeEpisode:
         """The wiping metrics and the paper's success rule."""
         grid, wipes, in_contact = self._cleaning(root)
         wipes += int(in_contact)  # a stroke still in contact at the end counts
+        first_end = float(self.cleaner.GetOutputPort("first_wipe_end").Eval(
+            self.cleaner.GetMyContextFromRoot(root))[0])
         peak, tripped = 0.0, False
         for arm in self.station.arms:
             a_ctx = arm.admittance.GetMyContextFromRoot(root)
@@ -129,6 +131,9 @@ class WipeEpisode:
             "initial_mark_cm2": remaining_area_cm2(self.scene.mark_initial),
             "largest_patch_cm": list(largest_remaining_patch_bbox_cm(grid)),
             "wipes": wipes,
+            # when the first wipe was counted, its contact off for MarkCleaner's release time
+            # (None: no wipe ended): where a recovery demonstration's cut-short stroke is over
+            "first_wipe_end_s": first_end if first_end >= 0.0 else None,
             "success": failure is None,
             "failure": failure,
         }
