@@ -206,7 +206,8 @@ def load_episode(root, name: str, config: PolicyConfig, need_labels: bool,
 def _joined(parts: list[NDArray], empty_shape: tuple[int, ...], dtype) -> NDArray:
     """The per-episode arrays `parts` concatenated as `dtype`; an empty array of `empty_shape`
     when there are none."""
-    return np.concatenate(parts).astype(dtype) if parts else np.zeros(empty_shape, dtype)
+    return (np.concatenate(parts).astype(dtype, copy=False) if parts
+            else np.zeros(empty_shape, dtype))
 
 
 def at_or_before(times: NDArray, queries: NDArray) -> NDArray[np.int64]:
@@ -229,12 +230,12 @@ class ACPDataset(torch.utils.data.Dataset):
         for e, episode in enumerate(episodes):
             lead = episode.arms[0].time
             ticks = np.arange(int(np.floor((lead[-1] - lead[0]) / dt + TIME_TOL)) + 1)
-            kept = lead[0] + dt * ticks >= episode.train_from - TIME_TOL
-            self.skipped_samples += int((~kept).sum())
-            ticks = ticks[kept]
-            if len(ticks) == 0:
-                continue
             t = lead[0] + dt * ticks
+            kept = t >= episode.train_from - TIME_TOL
+            self.skipped_samples += int((~kept).sum())
+            ticks, t = ticks[kept], t[kept]
+            if len(t) == 0:
+                continue
             index.append(np.stack([np.full(len(t), e), ticks], axis=-1))
             past = t[:, None] - dt * np.arange(cfg.n_obs_poses)[::-1]
             future = np.minimum(t[:, None] + dt * np.arange(1, cfg.horizon + 1), lead[-1])
