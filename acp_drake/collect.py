@@ -11,7 +11,9 @@ rerunning the same command after an interruption resumes where it stopped.
         --max_attempts 300 --out data/flip.zarr
 
 adds recovery demonstrations: each attempt rolls the policy out first and, where it loses the
-item, records the teacher taking over from that state (acp_drake.dataset.takeover).
+item, records the teacher taking over from that state (acp_drake.dataset.takeover). With
+`--task wipe` the teacher takes over where the wiping policy's sponge came off the vase with
+mark left, or where it has not touched the vase after 5 s (acp_drake.dataset.wipe_takeover).
 """
 
 from __future__ import annotations
@@ -53,8 +55,9 @@ def make_parser() -> argparse.ArgumentParser:
                         help="simulated seconds per episode (default: 14 wipe, 10 flip)")
     parser.add_argument("--takeover-from", "--takeover_from", dest="takeover_from",
                         default=None, metavar="POLICY",
-                        help="flip: roll this policy (a shipped variant or a checkpoint) out "
-                             "first and record the teacher taking over where it loses the item")
+                        help="roll this policy (a shipped variant or a checkpoint) out first "
+                             "and record the teacher taking over where it loses the item "
+                             "(flip), or leaves mark or stalls short of the vase (wipe)")
     parser.add_argument("--max_attempts", type=int, default=None,
                         help="give up after this many attempts of this run (default: 5 N)")
     return parser

@@ -163,6 +163,26 @@ WIPE_SCENARIOS = ("train", "small_mark", "large_mark", "perturb_before_contact",
 
 
 @dc.dataclass
+class WipeTakeoverConfig:
+    """Where a teacher episode starts when it takes over from a wiping policy (`collect
+    --takeover-from`, acp_drake.dataset.wipe_takeover): the wiping and holding tools' (TCP)
+    poses and the vase's at that moment, each [x, y, z, qw, qx, qy, qz] in world, and the mark
+    cells still dirty (flat indices into the seed's mark grid, row-major). The scene (vase
+    shape, mark as drawn, teacher's style) is still the seed's. Empty: the task's own start."""
+
+    time: float = 0.0  # when the teacher took over, in the policy's episode [s] (a record)
+    reason: str = ""  # why (a record): mark_left or no_touch (acp_drake.dataset.wipe_takeover)
+    wiper_pose: list[float] = dc.field(default_factory=list)
+    holder_pose: list[float] = dc.field(default_factory=list)
+    vase_pose: list[float] = dc.field(default_factory=list)
+    dirty_cells: list[int] = dc.field(default_factory=list)
+
+    def active(self) -> bool:
+        """Whether the episode starts from a takeover."""
+        return bool(self.wiper_pose or self.holder_pose or self.vase_pose)
+
+
+@dc.dataclass
 class WipeTaskConfig:
     """The bimanual vase-wiping task (paper section IV-B, REFERENCE.md section 5)."""
 
@@ -228,6 +248,7 @@ class WipeTaskConfig:
     vase_height: float = 0.22
     vase_radii: list[float] = dc.field(default_factory=list)
     camera: WristCameraConfig = dc.field(default_factory=WristCameraConfig)
+    takeover: WipeTakeoverConfig = dc.field(default_factory=WipeTakeoverConfig)
 
 
 @dc.dataclass
@@ -433,7 +454,13 @@ class Scenario:
         if not 0.0 < self.flip.success_deg < self.flip.overturn_deg <= 180.0:
             raise UserError(f"flip needs 0 < success_deg < overturn_deg <= 180 degrees, got "
                             f"{self.flip.success_deg} and {self.flip.overturn_deg}")
-        _validate_takeover(self.flip.takeover)
+        _validate_takeover(self.flip.takeover, "flip.takeover",
+                           ("tool_pose", "item_pose", "fixture_pose"))
+        _validate_takeover(self.wipe.takeover, "wipe.takeover",
+                           ("wiper_pose", "holder_pose", "vase_pose"))
+        if any(int(c) != c or c < 0 for c in self.wipe.takeover.dirty_cells):
+            raise UserError("wipe.takeover.dirty_cells must be cell indices (integers, not "
+                            "negative)")
         for name in ("press_force", "k_press", "k_high"):
             if getattr(self.script, name) <= 0:
                 raise UserError(f"script.{name} must be positive")
@@ -442,14 +469,16 @@ class Scenario:
         return self
 
 
-def _validate_takeover(takeover: FlipTakeoverConfig) -> None:
+def _validate_takeover(takeover: FlipTakeoverConfig | WipeTakeoverConfig, where: str,
+                       poses: tuple[str, ...]) -> None:
+    """An active takeover needs every one of its `poses` as a pose list."""
     if not takeover.active():
         return
-    for name in ("tool_pose", "item_pose", "fixture_pose"):
+    for name in poses:
         pose = getattr(takeover, name)
         if len(pose) != 7 or not all(math.isfinite(float(v)) for v in pose) \
                 or not math.hypot(*pose[3:]) > 1e-6:
-            raise UserError(f"flip.takeover.{name} needs x, y, z [m] and a quaternion qw, qx, qy, "
+            raise UserError(f"{where}.{name} needs x, y, z [m] and a quaternion qw, qx, qy, "
                             f"qz (7 finite numbers, the quaternion not zero), got {pose}")
 
 

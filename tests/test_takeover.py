@@ -121,9 +121,7 @@ def test_a_policy_run_cannot_start_from_a_takeover():
         run(scenario=scenario.validate(), progress=False)
 
 
-def test_takeover_is_for_flipping_and_needs_a_policy(tmp_path, capsys):
-    with pytest.raises(UserError, match="flipping policies only"):
-        CollectParams(task="wipe", takeover_from="acp").resolved()
+def test_takeover_needs_a_policy(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:
         collect_main(["--task", "flip", "--episodes", "1", "--out", str(tmp_path / "d.zarr"),
                       "--takeover-from", str(tmp_path / "missing.pt")])

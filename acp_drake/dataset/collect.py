@@ -12,10 +12,10 @@ Ctrl-C, a crash or a killed parent leaves only whole episodes: the temporaries a
 when the store is next opened for writing. A worker that dies (killed, out of memory) is
 replaced and its attempts rerun, a few times; then collect stops (a rerun resumes).
 
-With `takeover_from` (flipping), an attempt first rolls that policy out on the attempt's scene
-and, where the policy loses the item, records the teacher taking over from there
-(acp_drake.dataset.takeover); an attempt whose policy never loses the item fails as
-"no_takeover".
+With `takeover_from`, an attempt first rolls that policy out on the attempt's scene and, where
+the policy loses the item (flipping, acp_drake.dataset.takeover) or leaves mark or stalls
+(wiping, acp_drake.dataset.wipe_takeover), records the teacher taking over from there; an
+attempt where the teacher has nothing to take over fails as "no_takeover".
 """
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ from acp_drake.config import DIAGRAMS_DIR, TASKS, Scenario, load_scenario
 from acp_drake.dataset import layout, store
 from acp_drake.dataset.recorder import simulate_episode
 from acp_drake.dataset.takeover import find_takeover, policy_scenario
+from acp_drake.dataset.wipe_takeover import find_wipe_takeover
 from acp_drake.errors import UserError
 from acp_drake.workers import spawn_executor
 
@@ -49,6 +50,11 @@ SCENARIO_FILES = {"wipe": DIAGRAMS_DIR / "wipe_bimanual.yaml", "flip": DIAGRAMS_
 DEFAULT_SCENARIOS = {"wipe": "train", "flip": "train_items"}
 DEFAULT_DURATIONS = {"wipe": 14.0, "flip": 10.0}  # simulated seconds of a demonstration
 MAX_POOL_RESTARTS = 3  # a worker's death restarts the pool this often, then collect stops
+# Where each task's policy rollout hands over to the teacher, and what an attempt without a
+# handover fails as.
+TAKEOVER_FINDERS = {"flip": find_takeover, "wipe": find_wipe_takeover}
+NO_TAKEOVER = {"flip": "no_takeover: the policy did not lose the item",
+               "wipe": "no_takeover: the policy cleaned the mark, tripped or ran out of time"}
 
 
 class WorkerPoolError(RuntimeError):
@@ -65,14 +71,12 @@ class CollectParams:
     scenario_file: str | None = None  # default: SCENARIO_FILES[task]
     scenario_text: str = "{}"  # YAML applied on top of the file
     duration: float | None = None  # simulated seconds (default: text, else DEFAULT_DURATIONS)
-    takeover_from: str | None = None  # a flipping policy whose lost items the teacher takes over
+    takeover_from: str | None = None  # a policy whose failures the teacher takes over
 
     def resolved(self) -> CollectParams:
         """The same run with every default filled in (what its key is made of)."""
         if self.task not in TASKS:
             raise UserError(f"unknown task {self.task!r} (choose from {', '.join(TASKS)})")
-        if self.takeover_from is not None and self.task != "flip":
-            raise UserError("--takeover-from takes over flipping policies only (--task flip)")
         file = Path(self.scenario_file or SCENARIO_FILES[self.task]).resolve()
         return dc.replace(self, scenario=self.scenario or DEFAULT_SCENARIOS[self.task],
                           scenario_file=str(file))
@@ -125,13 +129,13 @@ def run_attempt(path: str, params: CollectParams, attempt: int, keep_failures: b
     try:
         with tempfile.TemporaryDirectory(prefix="acp_drake_") as workdir:
             if params.takeover_from is not None:
-                takeover = find_takeover(policy_scenario(scenario, params.takeover_from),
-                                         Path(workdir))
+                takeover = TAKEOVER_FINDERS[params.task](
+                    policy_scenario(scenario, params.takeover_from), Path(workdir))
                 if takeover is None:
                     return AttemptResult(attempt, scenario.random_seed, False,
-                                         "no_takeover: the policy did not lose the item", None,
+                                         NO_TAKEOVER[params.task], None,
                                          wall_time_s=time.perf_counter() - start)
-                scenario.flip.takeover = takeover
+                getattr(scenario, params.task).takeover = takeover
             episode = simulate_episode(scenario, Path(workdir))
     except Exception as e:  # a crash is a failure of the teacher, recorded, not hidden
         return AttemptResult(attempt, scenario.random_seed, False,
@@ -139,8 +143,11 @@ def run_attempt(path: str, params: CollectParams, attempt: int, keep_failures: b
                              wall_time_s=time.perf_counter() - start)
     episode.attrs["collect"] = {"run": params.key(), "attempt": attempt}
     if params.takeover_from is not None:
+        takeover = getattr(scenario, params.task).takeover
         episode.attrs["collect"].update(takeover_from=params.takeover_from,
-                                        takeover_time_s=scenario.flip.takeover.time)
+                                        takeover_time_s=takeover.time)
+        if params.task == "wipe":
+            episode.attrs["collect"]["takeover_reason"] = takeover.reason
     success = bool(episode.attrs["success"])
     temp_name = None
     orphaned = os.getpid() != parent_pid and os.getppid() != parent_pid  # the parent died

@@ -19,11 +19,12 @@ from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import Context, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from acp_drake.config import AdmittanceConfig, Scenario
+from acp_drake.config import AdmittanceConfig, Scenario, WipeTakeoverConfig
 from acp_drake.errors import UserError
 from acp_drake.policy.deploy import attach_policy, policy_camera_config
 from acp_drake.station.cameras import add_wrist_cameras
 from acp_drake.station.models import TOOL_MODEL_NAMES, tool_model_name
+from acp_drake.station.poses import pose_transform
 from acp_drake.station.station import Station, add_station
 from acp_drake.systems.mark_cleaner import MarkCleaner
 from acp_drake.systems.object_push import ObjectPush
@@ -76,11 +77,11 @@ class WipeEpisode:
 
     def succeeds_now(self, root: Context) -> bool:
         """The success rule at this instant, with the sponge off the vase."""
-        grid, wipes, in_contact = self._cleaning(root)
+        grid, wipes, in_contact = self.cleaning(root)
         return (not in_contact and wipes <= self.scenario.wipe.max_wipes
                 and is_clean_enough(grid))
 
-    def _cleaning(self, root: Context) -> tuple:
+    def cleaning(self, root: Context) -> tuple:
         """(the mark grid as it stands, completed wipes, whether the sponge is on the vase)."""
         ctx = self.cleaner.GetMyContextFromRoot(root)
         grid = dc.replace(self.scene.mark, dirty=self.cleaner.dirty_grid(ctx))
@@ -107,7 +108,7 @@ class WipeEpisode:
 
     def summarize(self, root: Context) -> dict:
         """The wiping metrics and the paper's success rule."""
-        grid, wipes, in_contact = self._cleaning(root)
+        grid, wipes, in_contact = self.cleaning(root)
         wipes += int(in_contact)  # a stroke still in contact at the end counts
         first_end = float(self.cleaner.GetOutputPort("first_wipe_end").Eval(
             self.cleaner.GetMyContextFromRoot(root))[0])
@@ -148,8 +149,16 @@ def build_wipe_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
     if len(scenario.arms) != 2:
         raise UserError("the wipe task (teacher or policy) needs two arms "
                         "(diagrams/wipe_bimanual.yaml)")
+    takeover = cfg.takeover if cfg.takeover.active() else None
+    if takeover is not None and policy is not None:
+        raise UserError("wipe.takeover starts a teacher episode where a policy left off; a "
+                        "policy run starts from the task's own start")
     rng = np.random.default_rng(scenario.random_seed)
     scene = draw_scene(cfg, rng)
+    # The teacher's homes, and where the tools start unless the teacher takes over.
+    start_poses = tool_start_poses(scene)
+    if takeover is not None:
+        _continue_from(scene, takeover)
     for i, arm in enumerate(scenario.arms):
         preset = AdmittanceConfig.teaching if policy is None else AdmittanceConfig.evaluation
         controller = preset(two_arms=True, holding=i == HOLDER)
@@ -158,7 +167,9 @@ def build_wipe_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
         arm.admittance = controller
     station = add_station(builder, scenario, extra_directives=scene.directives(workdir, cfg),
                           before_finalize=scene.add_mark_geometry,
-                          initial_tool_poses=_start_poses(scene))
+                          initial_tool_poses=start_poses if takeover is None else [
+                              pose_transform(takeover.wiper_pose),
+                              pose_transform(takeover.holder_pose)])
     plant = station.plant
     vase_body = plant.GetBodyByName(VASE_MODEL, plant.GetModelInstanceByName(VASE_MODEL))
     plant.SetDefaultFloatingBaseBodyPose(vase_body, scene.X_WV)
@@ -189,7 +200,9 @@ def build_wipe_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
 
     done = None
     if policy is None:
-        wiper_hand = _add_teacher(builder, scene, station, surface, cleaner, tools, cfg)
+        wiper_hand = _add_teacher(builder, scene, station, surface, cleaner, tools, cfg,
+                                  home=start_poses[WIPER].translation(),
+                                  takeover=takeover)
         done = TeacherDoneWatch(wiper_hand, WipePlan.DONE, scenario.teacher_settle_time)
     push = _add_perturbation(builder, scenario, station, scene, int(vase_body.index()),
                              tools[WIPER], rng)
@@ -202,12 +215,37 @@ def build_wipe_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
                        push=push, cameras=cameras, done=done, outcome=outcome)
 
 
+def _continue_from(scene: WipeScene, takeover: WipeTakeoverConfig) -> None:
+    """The scene where a policy left off: the vase where it stood then, and only the mark cells
+    it left (the cameras and the metrics see no others)."""
+    cells = np.asarray(takeover.dirty_cells, dtype=int)
+    if cells.size and cells.max() >= scene.mark.dirty.size:
+        raise UserError(f"wipe.takeover.dirty_cells: cell {int(cells.max())} is outside this "
+                        f"seed's mark grid of {scene.mark.dirty.size} cells")
+    dirty = np.zeros(scene.mark.dirty.shape, dtype=bool)
+    dirty.flat[cells] = True
+    scene.mark.dirty = dirty
+    scene.mark_initial = dc.replace(scene.mark, dirty=dirty.copy())
+    scene.X_WV = pose_transform(takeover.vase_pose)
+
+
+def _hold_spot(scene: WipeScene, takeover: WipeTakeoverConfig | None) -> tuple[float, float]:
+    """(vase angle, height) the holding hand holds: the side facing its arm at mid height, or,
+    taking over, where the hand was (its TCP in the vase frame)."""
+    if takeover is None:
+        yaw = scene.X_WV.rotation().ToRollPitchYaw().yaw_angle()
+        return math.pi / 2 - yaw, 0.45 * scene.shape.height
+    p_V = scene.X_WV.inverse() @ np.asarray(takeover.holder_pose[:3])
+    return math.atan2(p_V[1], p_V[0]), float(np.clip(p_V[2], 0.0, scene.shape.height))
+
+
 def _add_teacher(builder, scene: WipeScene, station: Station, surface: VaseSurface,
-                 cleaner: MarkCleaner, tools: list, cfg) -> TeacherHand:
-    """Each arm's teacher hand (wiping or holding plan) on its handle; no stiffness. Returns
-    the wiping arm's hand."""
+                 cleaner: MarkCleaner, tools: list, cfg, home: np.ndarray,
+                 takeover: WipeTakeoverConfig | None) -> TeacherHand:
+    """Each arm's teacher hand (wiping or holding plan) on its handle; no stiffness. The
+    wiping hand goes `home` when done. Returns the wiping arm's hand."""
     plant = station.plant
-    yaw = scene.X_WV.rotation().ToRollPitchYaw().yaw_angle()
+    hold_theta, hold_z = _hold_spot(scene, takeover)
     plans = [
         WipePlan(surface, scene.mark, force=untipping_press_force(
                      scene.press_force, scene.shape, scene.mark, cfg.vase_mass,
@@ -217,11 +255,11 @@ def _add_teacher(builder, scene: WipeScene, station: Station, surface: VaseSurfa
                  return_offset=cfg.return_stroke_offset,
                  on_force=cfg.contact_on_force,
                  off_force=cfg.contact_off_force,
-                 home=station.arms[WIPER].X_WT0.translation()),
-        HoldPlan(surface, theta=math.pi / 2 - yaw, z=0.45 * scene.shape.height,
+                 home=home),
+        HoldPlan(surface, theta=hold_theta, z=hold_z,
                  force=cfg.hold_force, on_force=cfg.contact_on_force,
                  calm=cfg.calm_hold_touch, lead=cfg.hold_touch_lead,
-                 slow_zone=cfg.hold_touch_slow_zone),
+                 slow_zone=cfg.hold_touch_slow_zone, grips=takeover is not None),
     ]
     hands = []
     for i, arm in enumerate(station.arms):
@@ -247,7 +285,7 @@ def _add_teacher(builder, scene: WipeScene, station: Station, surface: VaseSurfa
     return hands[WIPER]
 
 
-def _start_poses(scene: WipeScene) -> list[RigidTransform]:
+def tool_start_poses(scene: WipeScene) -> list[RigidTransform]:
     """Each tool starts 12 cm off the vase, facing the spot its hand goes to first."""
     R_WV = scene.X_WV.rotation().matrix()
     yaw = math.atan2(R_WV[1, 0], R_WV[0, 0])

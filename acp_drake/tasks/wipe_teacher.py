@@ -140,7 +140,9 @@ class HoldPlan:
 
     From the standoff, a `calm` hand moves in (its target `lead` ahead, TOUCH_LEAD within
     `slow_zone` of the surface) until the sponge touches, and only then holds; otherwise the
-    hold spring is set at once and pulls the hand across the gap.
+    hold spring is set at once and pulls the hand across the gap. A hand that `grips` holds
+    at once where it feels the vase while still approaching (a teacher taking over a hand
+    already on the vase, acp_drake.dataset.wipe_takeover).
     """
 
     # phase (approach, touch, press), the hold point in world (3), when contact was last felt
@@ -153,10 +155,10 @@ class HoldPlan:
 
     def __init__(self, surface: VaseSurface, theta: float, z: float, force: float,
                  on_force: float, calm: bool = False, lead: float = APPROACH_LEAD,
-                 slow_zone: float = TOUCH_SLOW_ZONE) -> None:
+                 slow_zone: float = TOUCH_SLOW_ZONE, grips: bool = False) -> None:
         self._surface, self._theta, self._z = surface, theta, z
         self._force, self._on, self._calm = force, on_force, calm
-        self._lead, self._slow_zone = lead, slow_zone
+        self._lead, self._slow_zone, self._grips = lead, slow_zone, grips
 
     def initial_state(self) -> np.ndarray:
         return np.zeros(self.state_size)
@@ -167,6 +169,9 @@ class HoldPlan:
         p_tool = obs.X_WT.translation()
         hold_here = p - self.HOLD_DEPTH * n  # a hold point where the vase stands now
         touching = float(np.linalg.norm(obs.contact_force_W)) > self._on
+        if state[0] == self.APPROACH and self._grips and touching:
+            state[0], state[4] = self.PRESS, obs.time
+            state[1:4] = hold_here
         if state[0] == self.APPROACH:
             pre = p + STANDOFF * n
             if np.linalg.norm(p_tool - pre) < 0.01:
