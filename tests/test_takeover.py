@@ -121,9 +121,10 @@ def test_a_policy_run_cannot_start_from_a_takeover():
         run(scenario=scenario.validate(), progress=False)
 
 
-def test_takeover_needs_a_policy(tmp_path, capsys):
+@pytest.mark.parametrize("task", ["flip", "wipe"])
+def test_takeover_needs_a_policy_before_any_work(task, tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:
-        collect_main(["--task", "flip", "--episodes", "1", "--out", str(tmp_path / "d.zarr"),
+        collect_main(["--task", task, "--episodes", "1", "--out", str(tmp_path / "d.zarr"),
                       "--takeover-from", str(tmp_path / "missing.pt")])
     assert exit_info.value.code == 2
     assert "unknown policy" in capsys.readouterr().err

@@ -16,7 +16,6 @@ import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 
-from acp_drake.collect import main as collect_main
 from acp_drake.config import DIAGRAMS_DIR, WipeTakeoverConfig, load_scenario
 from acp_drake.dataset import store
 from acp_drake.dataset.collect import CollectParams, collect
@@ -170,15 +169,6 @@ def test_a_policy_run_cannot_start_from_a_wiping_takeover():
     scenario.policy = "acp"
     with pytest.raises(UserError, match="takeover starts a teacher episode"):
         run(scenario=scenario.validate(), progress=False)
-
-
-def test_a_missing_wiping_policy_is_a_users_error_before_any_work(tmp_path, capsys):
-    with pytest.raises(SystemExit) as exit_info:
-        collect_main(["--task", "wipe", "--episodes", "1", "--out", str(tmp_path / "d.zarr"),
-                      "--takeover-from", str(tmp_path / "missing.pt")])
-    assert exit_info.value.code == 2
-    assert "unknown policy" in capsys.readouterr().err
-    assert not (tmp_path / "d.zarr").exists()
 
 
 @pytest.mark.skipif(not shipped_policy_path("wipe", "acp").is_file(),

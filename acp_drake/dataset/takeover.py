@@ -16,14 +16,13 @@ import dataclasses as dc
 from pathlib import Path
 
 import numpy as np
-from pydrake.common import RandomGenerator
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.framework import DiagramBuilder
 
 from acp_drake.config import FlipTakeoverConfig, Scenario
+from acp_drake.dataset.handover import roll_out_until
 from acp_drake.errors import UserError
 from acp_drake.policy.shipped import policy_file
-from acp_drake.run import advance_in_steps, load_trained_policy
+from acp_drake.run import load_trained_policy
 from acp_drake.station.poses import transform_pose
 from acp_drake.tasks.flip_episode import build_flip_episode
 
@@ -76,33 +75,17 @@ def find_takeover(scenario: Scenario, workdir: Path) -> FlipTakeoverConfig | Non
     decoder = builder.GetSubsystemByName(f"{arm.config.name}_decoder")
     tcp = builder.GetSubsystemByName(f"{arm.config.name}_tcp_pose")
     diagram = builder.Build()
-    simulator = Simulator(diagram)
-    ApplySimulatorConfig(scenario.simulator_config, simulator)
     watch = LostContactWatch()
-    next_look = [0.0]
-    lost = [False]
 
-    def monitor(root) -> EventStatus:
-        if episode.monitor(root):
-            return EventStatus.ReachedTermination(diagram, "the outcome is settled")
-        t = root.get_time()
-        if t >= next_look[0]:
-            next_look[0] = t + WATCH_PERIOD
-            force = arm.sensor.GetOutputPort("wrench_world").Eval(
-                arm.sensor.GetMyContextFromRoot(root))[:3]
-            k = decoder.GetOutputPort("stiffness").Eval(decoder.GetMyContextFromRoot(root))
-            k_min = float(np.linalg.eigvalsh(np.reshape(k[:9], (3, 3)))[0])
-            if watch.update(t, float(np.linalg.norm(force)), k_min):
-                lost[0] = True
-                return EventStatus.ReachedTermination(diagram, "the policy lost the item")
-        return EventStatus.Succeeded()
+    def lost(root) -> bool:
+        force = arm.sensor.GetOutputPort("wrench_world").Eval(
+            arm.sensor.GetMyContextFromRoot(root))[:3]
+        k = decoder.GetOutputPort("stiffness").Eval(decoder.GetMyContextFromRoot(root))
+        k_min = float(np.linalg.eigvalsh(np.reshape(k[:9], (3, 3)))[0])
+        return watch.update(root.get_time(), float(np.linalg.norm(force)), k_min)
 
-    simulator.set_monitor(monitor)
-    context = simulator.get_mutable_context()
-    diagram.SetRandomContext(context, RandomGenerator(scenario.random_seed))
-    simulator.Initialize()
-    advance_in_steps(simulator, scenario.simulation_duration)
-    if not lost[0]:
+    context = roll_out_until(scenario, diagram, episode, lost, WATCH_PERIOD)
+    if context is None:
         return None
     plant = episode.station.plant
     plant_context = plant.GetMyContextFromRoot(context)

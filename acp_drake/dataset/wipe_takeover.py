@@ -16,14 +16,13 @@ import dataclasses as dc
 from pathlib import Path
 
 import numpy as np
-from pydrake.common import RandomGenerator
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.framework import DiagramBuilder
 
 from acp_drake.config import Scenario, WipeTakeoverConfig
+from acp_drake.dataset.handover import roll_out_until
 from acp_drake.errors import UserError
 from acp_drake.policy.shipped import policy_file
-from acp_drake.run import advance_in_steps, load_trained_policy
+from acp_drake.run import load_trained_policy
 from acp_drake.station.poses import transform_pose
 from acp_drake.tasks.vase import is_clean_enough
 from acp_drake.tasks.wipe import VASE_MODEL
@@ -67,30 +66,16 @@ def find_wipe_takeover(scenario: Scenario, workdir: Path) -> WipeTakeoverConfig 
     tcps = [builder.GetSubsystemByName(f"{arm.config.name}_tcp_pose")
             for arm in episode.station.arms]
     diagram = builder.Build()
-    simulator = Simulator(diagram)
-    ApplySimulatorConfig(scenario.simulator_config, simulator)
     watch = WipeTakeoverWatch()
-    next_look = [0.0]
     reason: list[str | None] = [None]
 
-    def monitor(root) -> EventStatus:
-        if episode.monitor(root):
-            return EventStatus.ReachedTermination(diagram, "the outcome is settled")
-        t = root.get_time()
-        if t >= next_look[0]:
-            next_look[0] = t + WATCH_PERIOD
-            grid, wipes, in_contact = episode.cleaning(root)
-            reason[0] = watch.update(t, wipes, in_contact, is_clean_enough(grid))
-            if reason[0] is not None:
-                return EventStatus.ReachedTermination(diagram, "the teacher takes over")
-        return EventStatus.Succeeded()
+    def handover(root) -> bool:
+        grid, wipes, in_contact = episode.cleaning(root)
+        reason[0] = watch.update(root.get_time(), wipes, in_contact, is_clean_enough(grid))
+        return reason[0] is not None
 
-    simulator.set_monitor(monitor)
-    context = simulator.get_mutable_context()
-    diagram.SetRandomContext(context, RandomGenerator(scenario.random_seed))
-    simulator.Initialize()
-    advance_in_steps(simulator, scenario.simulation_duration)
-    if reason[0] is None:
+    context = roll_out_until(scenario, diagram, episode, handover, WATCH_PERIOD)
+    if context is None:
         return None
     plant = episode.station.plant
     vase = plant.GetBodyByName(VASE_MODEL, plant.GetModelInstanceByName(VASE_MODEL))
