@@ -1,13 +1,14 @@
 """Where a wiping policy goes wrong: the state from which the teacher takes over.
 
-The wiping ACP's failures are mostly one stroke that leaves part of the mark, after which it
-goes home, and a hand that stops short of the vase and never touches it (README "Vase
-wiping"). The teacher's demonstrations hardly hold either state: it cleans its mark in one
-stroke in 196 of 200 and always goes in. `collect --task wipe --takeover-from POLICY` rolls
-the policy out on each attempt's scene, stops it the first time its sponge has come off the
-vase with mark left (after a counted wipe) or when it has not touched the vase by
-NO_TOUCH_TIME, and records a teacher demonstration that starts from that state (wipe.takeover):
-DAgger's on-policy states with the expert's actions, as a person would take over the handles.
+The shipped wiping ACP's failures are mostly one stroke that leaves part of the mark, after
+which it goes home; ACPs trained on the teacher's own recovery demonstrations also stopped
+short of the vase and never touched it (README "Vase wiping"). The teacher's demonstrations
+hardly hold either state: it cleans its mark in one stroke in 196 of 200. `collect --task wipe
+--takeover-from POLICY` rolls the policy out on each attempt's scene, stops it the first time
+its sponge has come off the vase with mark left (after a counted wipe) or when it has not
+touched the vase by NO_TOUCH_TIME, and records a teacher demonstration that starts from that
+state (wipe.takeover): DAgger's on-policy states with the expert's actions, as a person would
+take over the handles.
 """
 
 from __future__ import annotations
@@ -30,8 +31,8 @@ from acp_drake.tasks.wipe_episode import HOLDER, WIPER, build_wipe_episode
 
 WATCH_PERIOD = 0.1  # the watch reads the cleaner at 10 Hz, as the outcome is checked [s]
 # A policy whose sponge has not touched the vase by then has stalled short of it: the
-# teacher's sponge touches at about 1.8 s (the median over its demonstrations, README "Vase
-# wiping"), and an episode lasts 14 s.
+# teacher's sponge touches at a median 2.0 s (`python bench/wipe_frames.py data/wipe.zarr`
+# on the shipped collection recollected), and an episode lasts 14 s.
 NO_TOUCH_TIME = 5.0
 
 
