@@ -166,15 +166,21 @@ WIPE_SCENARIOS = ("train", "small_mark", "large_mark", "perturb_before_contact",
 class WipeTakeoverConfig:
     """Where a teacher episode starts when it takes over from a wiping policy (`collect
     --takeover-from`, acp_drake.dataset.wipe_takeover): the wiping and holding tools' (TCP)
-    poses and the vase's at that moment, each [x, y, z, qw, qx, qy, qz] in world, and the mark
-    cells still dirty (flat indices into the seed's mark grid, row-major). The scene (vase
-    shape, mark as drawn, teacher's style) is still the seed's. Empty: the task's own start."""
+    poses and the vase's at that moment, each [x, y, z, qw, qx, qy, qz] in world, the arms'
+    joint positions, and the mark cells still dirty (flat indices into the seed's mark grid,
+    row-major). The scene (vase shape, mark as drawn, teacher's style) is still the seed's.
+    Empty: the task's own start."""
 
     time: float = 0.0  # when the teacher took over, in the policy's episode [s] (a record)
     reason: str = ""  # why (a record): mark_left or no_touch (acp_drake.dataset.wipe_takeover)
     wiper_pose: list[float] = dc.field(default_factory=list)
     holder_pose: list[float] = dc.field(default_factory=list)
     vase_pose: list[float] = dc.field(default_factory=list)
+    # The arms' six joint positions then [rad], where the episode starts them: inverse
+    # kinematics from a tool pose alone may pick another branch (the wiping arm's wrist
+    # flipped). Empty: solved from the tool pose near the arm's home_q.
+    wiper_q: list[float] = dc.field(default_factory=list)
+    holder_q: list[float] = dc.field(default_factory=list)
     dirty_cells: list[int] = dc.field(default_factory=list)
 
     def active(self) -> bool:
@@ -269,14 +275,17 @@ class FlipItemConfig:
 class FlipTakeoverConfig:
     """Where a teacher episode starts when it takes over from a policy that lost the item
     (`collect --takeover-from`, acp_drake.dataset.takeover): the tool's (TCP), the item's and
-    the fixture's poses at that moment, each [x, y, z, qw, qx, qy, qz] in world. The scene (item,
-    fixture, teacher's style) is still the seed's, and the item's rotation is still measured
-    from where it lay. Empty: the task's own start."""
+    the fixture's poses at that moment, each [x, y, z, qw, qx, qy, qz] in world, and the arm's
+    joint positions. The scene (item, fixture, teacher's style) is still the seed's, and the
+    item's rotation is still measured from where it lay. Empty: the task's own start."""
 
     time: float = 0.0  # when the policy lost the item, in its own episode [s] (a record)
     tool_pose: list[float] = dc.field(default_factory=list)
     item_pose: list[float] = dc.field(default_factory=list)
     fixture_pose: list[float] = dc.field(default_factory=list)
+    # The arm's six joint positions then [rad], where the episode starts it (as the wiping
+    # takeover's wiper_q). Empty: solved from tool_pose near the arm's home_q.
+    arm_q: list[float] = dc.field(default_factory=list)
 
     def active(self) -> bool:
         """Whether the episode starts from a takeover."""
@@ -458,6 +467,12 @@ class Scenario:
                            ("tool_pose", "item_pose", "fixture_pose"))
         _validate_takeover(self.wipe.takeover, "wipe.takeover",
                            ("wiper_pose", "holder_pose", "vase_pose"))
+        for where, q in (("flip.takeover.arm_q", self.flip.takeover.arm_q),
+                         ("wipe.takeover.wiper_q", self.wipe.takeover.wiper_q),
+                         ("wipe.takeover.holder_q", self.wipe.takeover.holder_q)):
+            if q and (len(q) != 6 or not all(math.isfinite(float(v)) for v in q)):
+                raise UserError(f"{where} needs the arm's 6 joint positions [rad] (finite "
+                                f"numbers) or none, got {q}")
         if any(int(c) != c or c < 0 for c in self.wipe.takeover.dirty_cells):
             raise UserError("wipe.takeover.dirty_cells must be cell indices (integers, not "
                             "negative)")

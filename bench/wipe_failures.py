@@ -7,7 +7,9 @@ came in the first `--early` seconds (both sponges' first contact), the trials wi
 those in which not one mark cell was wiped (the remaining area is the drawn one) and the
 trial time (the trials' wall time summed, over all workers) [s]; then
 the mark-left trials by their number of wipes (one stroke and a stop, or several), and each
-arm's peak force over the trials (median and quartiles). With
+arm's peak force over the trials (median and quartiles), and, where the trials recorded it,
+how far the vase turned (successes and failures apart; a vase dragged round turns the mark
+out of reach). With
 `--same-as`, how many of the trials both files ran (same variant, scenario and seed) ended
 alike: the same outcome, remaining mark and peak force.
 """
@@ -22,6 +24,8 @@ import numpy as np
 
 from acp_drake.cli import exit_on_user_error
 from acp_drake.evaluation.results_file import read_results
+
+TURNED_DEG = 20.0  # a vase turned this far has taken much of a mark's arc with it
 
 
 def read_trials(path: Path) -> list[dict]:
@@ -72,6 +76,18 @@ def main() -> None:
         print(f"{name:10s} " + ", ".join(
             "{1:.1f} ({0:.1f}-{2:.1f})".format(*np.percentile(peaks[:, arm], [25, 50, 75]))
             for arm in range(peaks.shape[1])))
+    turned = [t for t in trials if "vase_turn_deg" in t]
+    if turned:
+        print(f"\n{'variant':10s} vase turn [deg], median (max): successes, failures; "
+              f"failures turned over {TURNED_DEG:g} deg")
+        for name in dict.fromkeys(t["policy_name"] for t in turned):
+            mine = [t for t in turned if t["policy_name"] == name]
+            cells = []
+            for success in (True, False):
+                turns = [t["vase_turn_deg"] for t in mine if t["success"] == success]
+                cells.append(f"{np.median(turns):.1f} ({max(turns):.1f})" if turns else "-")
+            far = sum(t["vase_turn_deg"] > TURNED_DEG for t in mine if not t["success"])
+            print(f"{name:10s} {cells[0]}, {cells[1]}; {far}")
     if args.same_as:
         old = {key(t): outcome(t) for t in read_trials(args.same_as)}
         shared = [t for t in trials if key(t) in old]

@@ -77,3 +77,41 @@ def test_same_seed_same_episode_other_seed_other_start():
             progress=False)
     assert a["peak_force_N"] == b["peak_force_N"]
     assert a["peak_force_N"] != c["peak_force_N"]
+
+
+def test_an_arm_starts_at_given_joints_even_where_ik_would_pick_another_branch():
+    import dataclasses as dc
+
+    from pydrake.math import RigidTransform
+    from pydrake.systems.framework import DiagramBuilder
+
+    from acp_drake.errors import UserError
+    from acp_drake.station.station import (
+        add_station,
+        make_controller_plant,
+        solve_initial_configuration,
+        tool_pose_at,
+    )
+
+    scenario = load_scenario(filename=DIAGRAMS_DIR / "wipe.yaml")
+    arm = scenario.arms[0]
+    home = np.asarray(arm.home_q, dtype=float)
+    controller_plant = make_controller_plant(scenario, arm)
+    # Another branch to the home pose's tool pose: IK started from the wrist turned round.
+    guess = home + [0.0, 0.0, 0.0, np.pi, -2.0 * home[4], np.pi]
+    other = solve_initial_configuration(controller_plant, dc.replace(arm, home_q=list(guess)),
+                                        tool_pose_at(controller_plant, home))
+    assert np.abs(other - home).max() > 0.5
+    X_WT = tool_pose_at(controller_plant, other)
+    by_ik = add_station(DiagramBuilder(), scenario, initial_tool_poses=[X_WT]).arms[0]
+    np.testing.assert_allclose(by_ik.q0, home, atol=0.02)  # IK picks the branch near home_q
+    station = add_station(DiagramBuilder(), scenario, initial_tool_poses=[X_WT],
+                          initial_joint_positions=[other])
+    np.testing.assert_array_equal(station.arms[0].q0, other)
+    context = station.plant.CreateDefaultContext()
+    np.testing.assert_array_equal(station.plant.GetPositions(context, station.arms[0].model),
+                                  other)
+    off = RigidTransform(X_WT.rotation(), X_WT.translation() + [0.01, 0.0, 0.0])
+    with pytest.raises(UserError, match="put the tool 10.0 mm and 0.0 deg from"):
+        add_station(DiagramBuilder(), scenario, initial_tool_poses=[off],
+                    initial_joint_positions=[other])

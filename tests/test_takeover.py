@@ -106,7 +106,8 @@ def test_pose_lists_round_trip():
 
 @pytest.mark.parametrize(("field", "value"), [("tool_pose", [0.1, 0.2, 0.3]),
                                               ("item_pose", [0, 0, 0, 0, 0, 0, 0]),
-                                              ("fixture_pose", [0, 0, 0, 1, 0, 0, float("nan")])])
+                                              ("fixture_pose", [0, 0, 0, 1, 0, 0, float("nan")]),
+                                              ("arm_q", [0.0, 0.0, 0.0])])
 def test_a_bad_takeover_pose_is_a_users_error(field, value):
     takeover = _lost_above_the_item()
     setattr(takeover, field, value)
@@ -149,3 +150,8 @@ def test_collect_records_the_teacher_taking_over_where_the_policy_lost_the_item(
     takeover = load_scenario(scenario_text=attrs["scenario_yaml"]).flip.takeover
     start = episode.arms[0].pose[0]
     np.testing.assert_allclose(start[:3], takeover.tool_pose[:3], atol=1e-3)
+    # The arm starts where the policy's was, joint for joint, not where IK would put it.
+    _, teacher = build_teacher_diagram(load_scenario(scenario_text=attrs["scenario_yaml"]),
+                                       tmp_path)
+    assert len(takeover.arm_q) == 6
+    np.testing.assert_array_equal(teacher.station.arms[0].q0, takeover.arm_q)

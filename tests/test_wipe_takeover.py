@@ -156,6 +156,8 @@ def test_a_dirty_cell_outside_the_mark_grid_is_a_users_error(tmp_path):
     ("vase_pose", [0.5, 0.0], "wipe.takeover.vase_pose needs"),
     ("holder_pose", [0, 0, 0, 0, 0, 0, 0], "wipe.takeover.holder_pose needs"),
     ("dirty_cells", [-1], "wipe.takeover.dirty_cells must be cell indices"),
+    ("wiper_q", [0.0] * 5, "wipe.takeover.wiper_q needs the arm's 6 joint positions"),
+    ("holder_q", [0.0] * 5 + [math.nan], "wipe.takeover.holder_q needs"),
 ])
 def test_a_bad_takeover_is_a_users_error(field, value, problem):
     takeover = _holding_already()
@@ -193,3 +195,9 @@ def test_collect_records_the_teacher_taking_over_where_the_stroke_left_mark(tmp_
     episode = store.read_episode(out, name)
     for i, pose in ((WIPER, takeover.wiper_pose), (HOLDER, takeover.holder_pose)):
         np.testing.assert_allclose(episode.arms[i].pose[0][:3], pose[:3], atol=1e-3)
+    # The arms start where the policy's were, joint for joint, not where IK would put them.
+    diagram, teacher = build_teacher_diagram(load_scenario(scenario_text=attrs["scenario_yaml"]),
+                                             tmp_path)
+    for arm, q in zip(teacher.station.arms, (takeover.wiper_q, takeover.holder_q), strict=True):
+        assert len(q) == 6
+        np.testing.assert_array_equal(arm.q0, q)

@@ -140,6 +140,25 @@ def test_teacher_episode_engages_the_vase_and_reports_the_metrics():
     assert holder_peak > 0.5  # the holding sponge reached the vase and presses on it
     assert summary["failure"] in (None, "force_limit", "mark_left", "too_many_wipes")
     assert summary["success"] == (summary["failure"] is None)
+    assert summary["vase_turn_deg"] < 5.0 and summary["vase_shift_cm"] < 1.0  # held still
+
+
+def test_the_summary_measures_how_far_the_vase_turned_and_slid():
+    scenario = load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml", scenario_text=(
+        "{policy: teacher, random_seed: 0, wipe: {camera: {enabled: false}}}"))
+    with tempfile.TemporaryDirectory() as workdir:
+        diagram, episode = build_teacher_diagram(scenario, Path(workdir))
+        context = diagram.CreateDefaultContext()
+        plant = episode.station.plant
+        plant_context = plant.GetMyMutableContextFromRoot(context)
+        assert episode.vase_motion(context) == pytest.approx({"vase_turn_deg": 0.0,
+                                                              "vase_shift_cm": 0.0}, abs=1e-6)
+        X_0 = episode.scene.X_WV
+        moved = RigidTransform(RotationMatrix.MakeZRotation(math.radians(30.0)) @ X_0.rotation(),
+                               X_0.translation() + [0.03, -0.04, 0.01])
+        plant.SetFreeBodyPose(plant_context, episode.vase_body, moved)
+        assert episode.vase_motion(context) == pytest.approx({"vase_turn_deg": 30.0,
+                                                              "vase_shift_cm": 5.0}, abs=1e-6)
 
 
 def test_tool_never_points_up_more_than_the_wrist_clearance_allows():

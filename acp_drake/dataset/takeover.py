@@ -94,4 +94,5 @@ def find_takeover(scenario: Scenario, workdir: Path) -> FlipTakeoverConfig | Non
         time=float(context.get_time()), tool_pose=[float(v) for v in tool[:7]],
         item_pose=transform_pose(plant.EvalBodyPoseInWorld(plant_context, episode.item_body)),
         fixture_pose=transform_pose(plant.EvalBodyPoseInWorld(plant_context,
-                                                              episode.fixture_body)))
+                                                              episode.fixture_body)),
+        arm_q=[float(v) for v in plant.GetPositions(plant_context, episode.station.arms[0].model)])

@@ -81,11 +81,14 @@ def find_wipe_takeover(scenario: Scenario, workdir: Path) -> WipeTakeoverConfig 
     plant = episode.station.plant
     vase = plant.GetBodyByName(VASE_MODEL, plant.GetModelInstanceByName(VASE_MODEL))
     poses = [tcp.get_output_port().Eval(tcp.GetMyContextFromRoot(context))[:7] for tcp in tcps]
+    plant_context = plant.GetMyContextFromRoot(context)
+    joints = [plant.GetPositions(plant_context, arm.model) for arm in episode.station.arms]
     dirty = episode.cleaner.dirty_grid(episode.cleaner.GetMyContextFromRoot(context))
     return WipeTakeoverConfig(
         time=float(context.get_time()), reason=reason[0],
         wiper_pose=[float(v) for v in poses[WIPER]],
         holder_pose=[float(v) for v in poses[HOLDER]],
-        vase_pose=transform_pose(plant.EvalBodyPoseInWorld(plant.GetMyContextFromRoot(context),
-                                                           vase)),
+        vase_pose=transform_pose(plant.EvalBodyPoseInWorld(plant_context, vase)),
+        wiper_q=[float(v) for v in joints[WIPER]],
+        holder_q=[float(v) for v in joints[HOLDER]],
         dirty_cells=[int(c) for c in np.flatnonzero(dirty)])

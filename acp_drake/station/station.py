@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import dataclasses as dc
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -40,6 +40,9 @@ from acp_drake.systems.cartesian_to_joint import CartesianToJoint
 from acp_drake.systems.force_torque_sensor import ForceTorqueSensor, SensorGeometry
 
 UR5E_VELOCITY_LIMIT = math.pi  # rad/s, every joint
+# Given both, an arm's initial joint positions must put its TCP this near its initial tool
+# pose [m, rad]: a takeover records both from the same instant, so they agree to rounding.
+START_POSE_TOLERANCE = (1e-3, 1e-2)
 
 
 @dc.dataclass
@@ -72,11 +75,15 @@ class Station:
 def add_station(builder: DiagramBuilder, scenario: Scenario,
                 initial_tool_poses: list[RigidTransform | None] | None = None,
                 extra_directives: list | None = None,
-                before_finalize: Callable[[MultibodyPlant], None] | None = None) -> Station:
+                before_finalize: Callable[[MultibodyPlant], None] | None = None,
+                initial_joint_positions: list[Sequence[float] | None] | None = None
+                ) -> Station:
     """Adds the plant (environment directives + arms) and each arm's control stack.
 
-    `initial_tool_poses[i]`, if given and not None, is where arm i's TCP starts; its joint
-    positions are then solved by inverse kinematics near `home_q`. Otherwise the arm starts at
+    `initial_joint_positions[i]`, if given and not None, is where arm i starts (its TCP must
+    then be at `initial_tool_poses[i]`, if that is given too). Otherwise
+    `initial_tool_poses[i]`, if given and not None, is where arm i's TCP starts, its joint
+    positions solved by inverse kinematics near `home_q`; without either the arm starts at
     `home_q`. A task adds its objects with `extra_directives` and may register more geometry
     in `before_finalize(plant)`.
     """
@@ -94,7 +101,8 @@ def add_station(builder: DiagramBuilder, scenario: Scenario,
     arms = []
     for i, arm_config in enumerate(scenario.arms):
         X_WT0 = None if initial_tool_poses is None else initial_tool_poses[i]
-        arms.append(_add_arm_stack(builder, scenario, plant, arm_config, X_WT0))
+        q0 = None if initial_joint_positions is None else initial_joint_positions[i]
+        arms.append(_add_arm_stack(builder, scenario, plant, arm_config, X_WT0, q0))
     return Station(plant=plant, scene_graph=scene_graph, arms=arms)
 
 
@@ -160,17 +168,44 @@ def solve_initial_configuration(controller_plant: MultibodyPlant, arm: ArmConfig
     return result.GetSolution(q)
 
 
+def tool_pose_at(controller_plant: MultibodyPlant, q: Sequence[float]) -> RigidTransform:
+    """The TCP's pose in world with the arm at joint positions `q`."""
+    ctx = controller_plant.CreateDefaultContext()
+    controller_plant.SetPositions(ctx, np.asarray(q, dtype=float))
+    return controller_plant.GetFrameByName("tcp").CalcPoseInWorld(ctx)
+
+
+def _start_configuration(controller_plant: MultibodyPlant, arm: ArmConfig,
+                         X_WT0: RigidTransform | None,
+                         q0: Sequence[float] | None) -> tuple[np.ndarray, RigidTransform]:
+    """The arm's starting joint positions and TCP pose: the joints if given (their TCP checked
+    against X_WT0, if given), else IK to X_WT0 near home_q, else home_q."""
+    if q0 is None:
+        if X_WT0 is None:
+            q0 = np.asarray(arm.home_q, dtype=float)
+            return q0, tool_pose_at(controller_plant, q0)
+        return solve_initial_configuration(controller_plant, arm, X_WT0), X_WT0
+    q0 = np.asarray(q0, dtype=float)
+    if q0.shape != (controller_plant.num_positions(),):
+        raise UserError(f"arm {arm.name!r}: {q0.size} initial joint positions for "
+                        f"{controller_plant.num_positions()} joints")
+    X_WTq = tool_pose_at(controller_plant, q0)
+    if X_WT0 is not None:
+        gap = np.linalg.norm(X_WTq.translation() - X_WT0.translation())
+        turn = (X_WTq.rotation().inverse() @ X_WT0.rotation()).ToAngleAxis().angle()
+        if gap > START_POSE_TOLERANCE[0] or turn > START_POSE_TOLERANCE[1]:
+            raise UserError(f"arm {arm.name!r}: its initial joint positions put the tool "
+                            f"{1000 * gap:.1f} mm and {np.degrees(turn):.1f} deg from its "
+                            "initial tool pose")
+    return q0, X_WTq
+
+
 def _add_arm_stack(builder: DiagramBuilder, scenario: Scenario, plant: MultibodyPlant,
-                   arm: ArmConfig, X_WT0: RigidTransform | None) -> Arm:
+                   arm: ArmConfig, X_WT0: RigidTransform | None,
+                   q0: Sequence[float] | None = None) -> Arm:
     model = plant.GetModelInstanceByName(arm.name)
     controller_plant = make_controller_plant(scenario, arm)
-    if X_WT0 is None:
-        q0 = np.asarray(arm.home_q, dtype=float)
-        ctx = controller_plant.CreateDefaultContext()
-        controller_plant.SetPositions(ctx, q0)
-        X_WT0 = controller_plant.GetFrameByName("tcp").CalcPoseInWorld(ctx)
-    else:
-        q0 = solve_initial_configuration(controller_plant, arm, X_WT0)
+    q0, X_WT0 = _start_configuration(controller_plant, arm, X_WT0, q0)
     plant.SetDefaultPositions(model, q0)
 
     sensor_cfg = arm.sensor

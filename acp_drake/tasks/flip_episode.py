@@ -287,7 +287,9 @@ def build_flip_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
     X_WT0 = _start_pose(scene, R_tool) if takeover is None else pose_transform(
         takeover.tool_pose)
     station = add_station(builder, scenario, extra_directives=_directives(scene, workdir),
-                          initial_tool_poses=[X_WT0])
+                          initial_tool_poses=[X_WT0],
+                          initial_joint_positions=[None if takeover is None
+                                                   else takeover.arm_q or None])
     plant = station.plant
     item_body = plant.GetBodyByName(ITEM_LINK, plant.GetModelInstanceByName(scene.item.name))
     fixture_body = plant.GetBodyByName(FIXTURE_LINK,

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.geometry import Role
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.tree import BodyIndex
+from pydrake.multibody.tree import BodyIndex, RigidBody
 from pydrake.systems.framework import Context, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
@@ -58,6 +58,7 @@ class WipeEpisode:
     cleaner: MarkCleaner
     push: ObjectPush | None
     cameras: list
+    vase_body: RigidBody
     done: TeacherDoneWatch | None = None  # the wiping teacher's; None when a policy drives
     outcome: OutcomeWatch | None = None  # None when the teacher drives
     removed: set = dc.field(default_factory=set)
@@ -106,6 +107,17 @@ class WipeEpisode:
                     scene_graph.RemoveRole(sg_context, source, geometry, role)
                 self.removed.add(cell)
 
+    def vase_motion(self, root: Context) -> dict:
+        """vase_turn_deg (its rotation from the start pose, about any axis) and vase_shift_cm
+        (its horizontal displacement)."""
+        plant = self.station.plant
+        X_WV = plant.EvalBodyPoseInWorld(plant.GetMyContextFromRoot(root), self.vase_body)
+        X_0 = self.scene.X_WV
+        turn = (X_0.rotation().inverse() @ X_WV.rotation()).ToAngleAxis().angle()
+        shift = X_WV.translation()[:2] - X_0.translation()[:2]
+        return {"vase_turn_deg": float(np.degrees(turn)),
+                "vase_shift_cm": float(100.0 * np.linalg.norm(shift))}
+
     def summarize(self, root: Context) -> dict:
         """The wiping metrics and the paper's success rule."""
         grid, wipes, in_contact = self.cleaning(root)
@@ -135,6 +147,9 @@ class WipeEpisode:
             # when the first wipe was counted, its contact off for MarkCleaner's release time
             # (None: no wipe ended): where a recovery demonstration's cut-short stroke is over
             "first_wipe_end_s": first_end if first_end >= 0.0 else None,
+            # how far the vase turned and slid from its start: a vase dragged round by the
+            # wiping turns the mark away from the wiping arm's reach
+            **self.vase_motion(root),
             "success": failure is None,
             "failure": failure,
         }
@@ -169,7 +184,9 @@ def build_wipe_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
                           before_finalize=scene.add_mark_geometry,
                           initial_tool_poses=start_poses if takeover is None else [
                               pose_transform(takeover.wiper_pose),
-                              pose_transform(takeover.holder_pose)])
+                              pose_transform(takeover.holder_pose)],
+                          initial_joint_positions=None if takeover is None else [
+                              takeover.wiper_q or None, takeover.holder_q or None])
     plant = station.plant
     vase_body = plant.GetBodyByName(VASE_MODEL, plant.GetModelInstanceByName(VASE_MODEL))
     plant.SetDefaultFloatingBaseBodyPose(vase_body, scene.X_WV)
@@ -212,7 +229,7 @@ def build_wipe_episode(builder: DiagramBuilder, scenario: Scenario, workdir: Pat
         attach_policy(builder, station, cameras, policy, seed=scenario.random_seed)
     outcome = None if policy is None else OutcomeWatch(station.arms, scenario.policy_settle_time)
     return WipeEpisode(scenario=scenario, scene=scene, station=station, cleaner=cleaner,
-                       push=push, cameras=cameras, done=done, outcome=outcome)
+                       push=push, cameras=cameras, vase_body=vase_body, done=done, outcome=outcome)
 
 
 def _continue_from(scene: WipeScene, takeover: WipeTakeoverConfig) -> None:
