@@ -127,7 +127,7 @@ def test_the_teacher_takes_over_with_the_vase_held_and_the_mark_as_left(tmp_path
     grid, wipes, _ = episode.cleaning(context)
     assert sorted(np.flatnonzero(grid.dirty)) == takeover.dirty_cells and wipes == 0
     assert len(episode.scene.mark_geometry) == len(takeover.dirty_cells)  # the cameras' mark
-    vase = plant.GetBodyByName("vase")
+    vase = episode.vase_body
     X_WV0 = plant.EvalBodyPoseInWorld(plant.GetMyContextFromRoot(context), vase)
     np.testing.assert_allclose(X_WV0.translation(), takeover.vase_pose[:3], atol=1e-9)
     for i, pose in ((WIPER, takeover.wiper_pose), (HOLDER, takeover.holder_pose)):

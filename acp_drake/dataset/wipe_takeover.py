@@ -26,7 +26,6 @@ from acp_drake.policy.shipped import policy_file
 from acp_drake.run import load_trained_policy
 from acp_drake.station.poses import transform_pose
 from acp_drake.tasks.vase import is_clean_enough
-from acp_drake.tasks.wipe import VASE_MODEL
 from acp_drake.tasks.wipe_episode import HOLDER, WIPER, build_wipe_episode
 
 WATCH_PERIOD = 0.1  # the watch reads the cleaner at 10 Hz, as the outcome is checked [s]
@@ -79,7 +78,6 @@ def find_wipe_takeover(scenario: Scenario, workdir: Path) -> WipeTakeoverConfig 
     if context is None:
         return None
     plant = episode.station.plant
-    vase = plant.GetBodyByName(VASE_MODEL, plant.GetModelInstanceByName(VASE_MODEL))
     poses = [tcp.get_output_port().Eval(tcp.GetMyContextFromRoot(context))[:7] for tcp in tcps]
     plant_context = plant.GetMyContextFromRoot(context)
     joints = [plant.GetPositions(plant_context, arm.model) for arm in episode.station.arms]
@@ -88,7 +86,7 @@ def find_wipe_takeover(scenario: Scenario, workdir: Path) -> WipeTakeoverConfig 
         time=float(context.get_time()), reason=reason[0],
         wiper_pose=[float(v) for v in poses[WIPER]],
         holder_pose=[float(v) for v in poses[HOLDER]],
-        vase_pose=transform_pose(plant.EvalBodyPoseInWorld(plant_context, vase)),
+        vase_pose=transform_pose(plant.EvalBodyPoseInWorld(plant_context, episode.vase_body)),
         wiper_q=[float(v) for v in joints[WIPER]],
         holder_q=[float(v) for v in joints[HOLDER]],
         dirty_cells=[int(c) for c in np.flatnonzero(dirty)])
