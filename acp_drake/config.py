@@ -448,6 +448,11 @@ class Scenario:
         if len(reach) != 2 or not 0.0 <= reach[0] <= reach[1] < 1.0:
             raise UserError(f"wipe.short_first_stroke_reach needs two shares 0 <= low <= high < 1, "
                             f"got {reach}")
+        for name in ("press_force", "stroke_speed"):  # the teacher's draws, [N] and [m/s]
+            low_high = getattr(self.wipe, name)
+            if len(low_high) != 2 or not 0.0 < low_high[0] <= low_high[1] < math.inf:
+                raise UserError(f"wipe.{name} needs two numbers 0 < low <= high, got "
+                                f"{low_high}")
         if self.flip.scenario not in FLIP_SCENARIOS:
             raise UserError(f"unknown flip scenario {self.flip.scenario!r} (choose from "
                             f"{', '.join(FLIP_SCENARIOS)})")
@@ -576,14 +581,23 @@ def load_scenario(*, filename: Path | None = None, scenario_name: str | None = N
     scenario = Scenario()
     if filename is not None and not Path(filename).is_file():
         raise UserError(f"scenario file not found: {filename}")
-    sources = [] if filename is None else [(str(filename), dict(filename=str(filename),
-                                                                child_name=scenario_name))]
-    sources.append(("--scenario_text", dict(data=scenario_text)))
-    for where, source in sources:
-        try:
-            scenario = yaml_load_typed(schema=Scenario, defaults=scenario, **source)
-        except Exception as e:  # yaml_load_typed raises RuntimeError / yaml errors on bad input
-            text = str(e).strip()
-            first_line = text.splitlines()[0] if text else type(e).__name__
-            raise UserError(f"malformed scenario ({where}): {first_line}") from None
-    return scenario.validate()
+    if filename is not None:
+        scenario = _load_onto(scenario, str(filename),
+                              dict(filename=str(filename), child_name=scenario_name))
+    return apply_scenario_text(scenario, scenario_text)
+
+
+def apply_scenario_text(scenario: Scenario, scenario_text: str) -> Scenario:
+    """`scenario` with the YAML snippet `scenario_text` applied on top, validated. Raises
+    UserError."""
+    return _load_onto(scenario, "--scenario_text", dict(data=scenario_text)).validate()
+
+
+def _load_onto(scenario: Scenario, where: str, source: dict) -> Scenario:
+    """yaml_load_typed of `source` with `scenario` as the defaults; a one-line UserError."""
+    try:
+        return yaml_load_typed(schema=Scenario, defaults=scenario, **source)
+    except Exception as e:  # yaml_load_typed raises RuntimeError / yaml errors on bad input
+        text = str(e).strip()
+        first_line = text.splitlines()[0] if text else type(e).__name__
+        raise UserError(f"malformed scenario ({where}): {first_line}") from None

@@ -13,7 +13,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import Simulator
 
-from acp_drake.config import DIAGRAMS_DIR, load_scenario
+from acp_drake.config import DIAGRAMS_DIR, apply_scenario_text, load_scenario
 from acp_drake.control.hand import HandTarget, hand_wrench
 from acp_drake.dataset.layout import DEFAULT_CAMERA_MOUNT
 from acp_drake.errors import UserError
@@ -348,6 +348,19 @@ def test_a_calm_touch_refuses_a_lead_or_slow_zone_out_of_range():
         with pytest.raises(UserError, match=problem):
             load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml",
                           scenario_text=f"{{wipe: {{{text}}}}}")
+
+
+def test_scenario_text_applies_on_top_of_a_scenario_already_built():
+    scenario = load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml")
+    scenario.random_seed, scenario.wipe.scenario = 7, "large_mark"
+    lighter = apply_scenario_text(scenario, "{wipe: {press_force: [2.0, 5.0]}}")
+    assert lighter.wipe.press_force == [2.0, 5.0]
+    assert (lighter.random_seed, lighter.wipe.scenario) == (7, "large_mark")
+    assert scenario.wipe.press_force == [3.0, 8.0]  # the scenario it started from is kept
+    with pytest.raises(UserError, match="malformed scenario"):
+        apply_scenario_text(scenario, "{wipe: {bogus: 1}}")
+    with pytest.raises(UserError, match="press_force"):
+        apply_scenario_text(scenario, "{wipe: {press_force: [5.0, 2.0]}}")
 
 
 def test_holder_without_calm_touch_sets_its_hold_spring_at_the_standoff():
