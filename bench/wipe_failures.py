@@ -9,7 +9,10 @@ trial time (the trials' wall time summed, over all workers) [s]; then
 the mark-left trials by their number of wipes (one stroke and a stop, or several), and each
 arm's peak force over the trials (median and quartiles), and, where the trials recorded it,
 how far the vase turned (successes and failures apart; a vase dragged round turns the mark
-out of reach). With
+out of reach) and, for the trials without a push, the wiping arm's peak force beside the
+press the default teacher would have used on the same scenes (drawn, then eased off where
+it would tip the vase), for the successes, the failures turned over TURNED_DEG and the
+others. With
 `--same-as`, how many of the trials both files ran (same variant, scenario and seed) ended
 alike: the same outcome, remaining mark and peak force.
 """
@@ -17,13 +20,17 @@ alike: the same outcome, remaining mark and peak force.
 from __future__ import annotations
 
 import argparse
+import dataclasses as dc
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
 from acp_drake.cli import exit_on_user_error
+from acp_drake.config import default_scenario_file, load_scenario
 from acp_drake.evaluation.results_file import read_results
+from acp_drake.tasks.wipe import draw_scene, foot_radius
+from acp_drake.tasks.wipe_teacher import untipping_press_force
 
 TURNED_DEG = 20.0  # a vase turned this far has taken much of a mark's arc with it
 
@@ -31,6 +38,15 @@ TURNED_DEG = 20.0  # a vase turned this far has taken much of a mark's arc with 
 def read_trials(path: Path) -> list[dict]:
     """The trials of a wiping results file; UserError if it is not one."""
     return read_results(path, task="wipe")["trials"]
+
+
+def teacher_press(config, trial: dict) -> float:
+    """The press [N] the teacher would have used on the trial's scene (its untipping cap);
+    `config`: the default WipeTaskConfig."""
+    config = dc.replace(config, scenario=trial["scenario"])
+    scene = draw_scene(config, np.random.default_rng(trial["seed"]))
+    return untipping_press_force(scene.press_force, scene.shape, scene.mark, config.vase_mass,
+                                 foot_radius(scene.shape))
 
 
 def key(trial: dict) -> tuple:
@@ -88,6 +104,23 @@ def main() -> None:
                 cells.append(f"{np.median(turns):.1f} ({max(turns):.1f})" if turns else "-")
             far = sum(t["vase_turn_deg"] > TURNED_DEG for t in mine if not t["success"])
             print(f"{name:10s} {cells[0]}, {cells[1]}; {far}")
+        print(f"\n{'variant':10s} without a push, wiping arm's peak force and the teacher's "
+              f"press [N], range: successes; failures turned over {TURNED_DEG:g} deg; other "
+              "failures")
+        config = load_scenario(filename=default_scenario_file("wipe", bimanual=True)).wipe
+        for name in dict.fromkeys(t["policy_name"] for t in turned):
+            calm = [t for t in turned if t["policy_name"] == name
+                    and not t["scenario"].startswith("perturb")]
+            groups = ([t for t in calm if t["success"]],
+                      [t for t in calm if not t["success"] and t["vase_turn_deg"] > TURNED_DEG],
+                      [t for t in calm if not t["success"] and t["vase_turn_deg"] <= TURNED_DEG])
+            cells = []
+            for group in groups:
+                peaks = [t["peak_force_per_arm_N"][0] for t in group]
+                press = [teacher_press(config, t) for t in group]
+                cells.append(f"{len(group)} trials {min(peaks):.1f}-{max(peaks):.1f} / "
+                             f"{min(press):.1f}-{max(press):.1f}" if group else "-")
+            print(f"{name:10s} " + "; ".join(cells))
     if args.same_as:
         old = {key(t): outcome(t) for t in read_trials(args.same_as)}
         shared = [t for t in trials if key(t) in old]
