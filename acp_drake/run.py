@@ -13,15 +13,12 @@ import json
 import sys
 import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import cv2
 import numpy as np
-from pydrake.common import RandomGenerator
 from pydrake.geometry import Meshcat, MeshcatParams
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorStatus
-from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 from pydrake.visualization import ApplyVisualizationConfig
 from tqdm import tqdm
@@ -34,6 +31,7 @@ from acp_drake.station.poses import pose_transform
 from acp_drake.station.station import Station, add_station
 from acp_drake.systems.compliance_decoder import ComplianceDecoder
 from acp_drake.systems.scripted_compliance_source import ScriptedComplianceSource
+from acp_drake.tasks.episode_simulator import STEP, advance_in_steps, episode_simulator
 from acp_drake.tasks.flip_episode import build_flip_episode
 from acp_drake.tasks.press_and_slide import press_and_slide_waypoint
 from acp_drake.tasks.wipe_episode import build_wipe_episode
@@ -41,22 +39,6 @@ from acp_drake.viz.compliance_markers import ComplianceMarkers
 from acp_drake.viz.rollout_plot import save_rollout_plot
 
 ROLLOUT_LOG_PERIOD = 0.01  # the stiffness plot's samples [s]
-STEP = 0.1  # AdvanceTo's pieces of an episode [s]
-
-
-def advance_in_steps(simulator: Simulator, duration: float,
-                     on_step: Callable[[], object] | None = None) -> bool:
-    """AdvanceTo `duration` in STEP-long pieces (calling `on_step` after each), as every
-    episode of `run`, `evaluate` and the takeover rollouts is taken; stop early when a monitor
-    ends the episode. True if it did."""
-    steps = max(1, round(duration / STEP))
-    for k in range(1, steps + 1):
-        status = simulator.AdvanceTo(duration * k / steps)
-        if on_step is not None:
-            on_step()
-        if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
-            return True
-    return False
 
 
 def scripted_start(scenario: Scenario) -> np.ndarray:
@@ -178,19 +160,10 @@ def _run(scenario: Scenario, workdir: Path, meshcat: Meshcat | None, realtime: b
         diagram, station = build_diagram(scenario, meshcat)
     if stiffness_png is not None and not loggers:
         raise UserError("--stiffness_png needs a policy run (--policy acp or a checkpoint)")
-    simulator = Simulator(diagram)
-    ApplySimulatorConfig(scenario.simulator_config, simulator)
-    if episode is not None:
-        def monitor(root):
-            if episode.monitor(root):
-                return EventStatus.ReachedTermination(diagram, "the episode's outcome is settled")
-            return EventStatus.Succeeded()
-        simulator.set_monitor(monitor)
+    simulator = episode_simulator(scenario, diagram, episode)
     if realtime:
         simulator.set_target_realtime_rate(1.0)
     context = simulator.get_mutable_context()
-    diagram.SetRandomContext(context, RandomGenerator(scenario.random_seed))
-    simulator.Initialize()
 
     duration = scenario.simulation_duration
     wall_start = time.perf_counter()

@@ -45,14 +45,10 @@ def first_contact(scenario, policy) -> dict | None:
     the horizontal [deg] (> 0 lifts the item, < 0 presses it down) and the item's rotation at
     its end [deg], or None if they never touch within the scenario's duration."""
     import numpy as np
-    from pydrake.all import (
-        ApplySimulatorConfig,
-        DiagramBuilder,
-        RandomGenerator,
-        Simulator,
-    )
+    from pydrake.all import DiagramBuilder
 
     from acp_drake.station.models import TOOL_MODEL_NAMES, tool_model_name
+    from acp_drake.tasks.episode_simulator import advance_to, episode_simulator
     from acp_drake.tasks.flip_episode import build_flip_episode
     from acp_drake.tasks.flip_objects import item_rotation_deg
     from acp_drake.tasks.flip_teacher import FlipGeometry
@@ -61,11 +57,8 @@ def first_contact(scenario, policy) -> dict | None:
         builder = DiagramBuilder()
         episode = build_flip_episode(builder, scenario, Path(workdir), policy=policy)
         diagram = builder.Build()
-        simulator = Simulator(diagram)
-        ApplySimulatorConfig(scenario.simulator_config, simulator)
+        simulator = episode_simulator(scenario, diagram, episode)  # as its trial is run
         root = simulator.get_mutable_context()
-        diagram.SetRandomContext(root, RandomGenerator(scenario.random_seed))
-        simulator.Initialize()
         plant = episode.station.plant
         arm = episode.station.arms[0]
         tcp = diagram.GetSubsystemByName(f"{arm.config.name}_tcp_pose")
@@ -93,7 +86,7 @@ def first_contact(scenario, policy) -> dict | None:
 
         contact, pushes = None, []
         while root.get_time() < scenario.simulation_duration - 1e-9:
-            simulator.AdvanceTo(root.get_time() + STEP_S)
+            ended = advance_to(simulator, root.get_time() + STEP_S)
             force = item_force()
             if contact is None and np.linalg.norm(force) > CONTACT_FORCE_N:
                 X_WI = plant.EvalBodyPoseInWorld(plant_context, episode.item_body)
@@ -107,6 +100,8 @@ def first_contact(scenario, policy) -> dict | None:
                 pushes.append(force)
                 if root.get_time() >= contact["time_s"] + FOLLOW_S - 1e-9:
                     break
+            if ended:  # the outcome settled (a tripped force limit, say)
+                break
         if contact is None:
             return None
         R_WI = plant.EvalBodyPoseInWorld(plant_context, episode.item_body).rotation()

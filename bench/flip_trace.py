@@ -25,9 +25,7 @@ from pathlib import Path
 
 import numpy as np
 from flip_descents import DOWN_M, UP_M, descents  # beside this script in bench/
-from pydrake.common import RandomGenerator
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from acp_drake.cli import exit_on_user_error
@@ -35,7 +33,8 @@ from acp_drake.dataset.takeover import LOST_N, SOFT_K
 from acp_drake.evaluation.runner import Trial, trial_scenario
 from acp_drake.policy.actions import action_position_mask
 from acp_drake.policy.shipped import policy_file
-from acp_drake.run import advance_in_steps, load_trained_policy
+from acp_drake.run import load_trained_policy
+from acp_drake.tasks.episode_simulator import advance_in_steps, episode_simulator
 from acp_drake.tasks.flip_episode import build_flip_episode
 
 PERIOD = 0.02  # the loggers' period [s]
@@ -70,25 +69,18 @@ def main() -> None:
                 "target": LogVectorOutput(decoder.GetOutputPort("target_pose"), builder, PERIOD),
                 "k": LogVectorOutput(decoder.GetOutputPort("stiffness"), builder, PERIOD)}
         diagram = builder.Build()
-        simulator = Simulator(diagram)
-        ApplySimulatorConfig(scenario.simulator_config, simulator)
         plant = episode.station.plant
         item_log: list[tuple[float, ...]] = []  # time, rotation [deg], item position [m]
 
-        def monitor(root):
-            settled = episode.monitor(root)
+        def log_item(root) -> None:
+            """Samples the item's turn and place every PERIOD (after the episode's monitor)."""
             if not item_log or root.get_time() >= item_log[-1][0] + PERIOD:
                 X_WI = plant.EvalBodyPoseInWorld(plant.GetMyContextFromRoot(root),
                                                  episode.item_body)
                 item_log.append((root.get_time(), episode.rotation_deg, *X_WI.translation()))
-            if settled:
-                return EventStatus.ReachedTermination(diagram, "the outcome is settled")
-            return EventStatus.Succeeded()
 
-        simulator.set_monitor(monitor)
+        simulator = episode_simulator(scenario, diagram, episode, watch=log_item)
         context = simulator.get_mutable_context()
-        diagram.SetRandomContext(context, RandomGenerator(args.seed))
-        simulator.Initialize()
         advance_in_steps(simulator, args.duration)
         data = {name: log.FindLog(context) for name, log in logs.items()}
         times = data["pose"].sample_times()

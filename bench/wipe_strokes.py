@@ -4,10 +4,12 @@
         [--seed 1000000] [--duration 14] [--every S] [--return-offset D]
         [--scenario_text TEXT]
 
-Runs one wiping episode (cameras on for a policy, as in an evaluation) and prints the mark's
-cells (height up the vase and angle about its axis, vase frame at the start), then each stretch
-of at least 0.1 s in which the wiping arm's sensor reads above 0.8 N (a contact, or early on
-the hand's own acceleration): when, the tool centre's height and angle range, and the force.
+Runs one wiping episode as an evaluation trial is run (cameras on for a policy; the episode's
+monitor removes the wiped cells from the cameras' view and ends it once its outcome is settled,
+so the trace replays the trial of the same seed) and prints the mark's cells (height up the
+vase and angle about its axis, vase frame at the start), then each stretch of at least 0.1 s
+in which the wiping arm's sensor reads above 0.8 N (a contact, or early on the hand's own
+acceleration): when, the tool centre's height and angle range, and the force.
 With `--every S`, also where the tool centre was every S seconds: its height and angle and its
 distance outside the vase's surface as the vase stood at the start (a sponge that never
 touches: how far off it stayed; a vase pushed or dragged away reads as a larger distance),
@@ -30,8 +32,6 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from pydrake.common import RandomGenerator
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
@@ -40,6 +40,7 @@ from acp_drake.config import apply_scenario_text
 from acp_drake.evaluation.runner import Trial, trial_scenario
 from acp_drake.policy.shipped import policy_file
 from acp_drake.run import load_trained_policy
+from acp_drake.tasks.episode_simulator import advance_to, episode_simulator
 from acp_drake.tasks.wipe_episode import build_wipe_episode
 
 PERIOD, ON_FORCE, MIN_SAMPLES = 0.02, 0.8, 5
@@ -107,19 +108,21 @@ def main() -> None:
             episode.station.arms[1].sensor.GetOutputPort("wrench_world"), builder,
             publish_period=PERIOD)
         diagram = builder.Build()
-        simulator = Simulator(diagram)
-        ApplySimulatorConfig(scenario.simulator_config, simulator)
+        # As the trial is run: its monitor removes the wiped cells from the cameras' view (the
+        # policy sees the mark it left) and ends the episode once its outcome is settled.
+        simulator = episode_simulator(scenario, diagram, episode)
         context = simulator.get_mutable_context()
-        diagram.SetRandomContext(context, RandomGenerator(args.seed))
-        simulator.Initialize()
         instants = []
         step_s = args.every if args.every > 0 else args.duration
         for t in np.arange(step_s, args.duration + 1e-9, step_s):
-            simulator.AdvanceTo(float(t))
-            instants.append((float(t), vase_yaw_and_tilt(episode, context),
+            ended = advance_to(simulator, float(t))
+            instants.append((context.get_time(), vase_yaw_and_tilt(episode, context),
                              [commanded_spring(diagram, context, a)
                               for a in episode.station.arms]))
-        simulator.AdvanceTo(args.duration)  # the rest of a duration that is not a multiple
+            if ended:
+                break
+        else:
+            advance_to(simulator, args.duration)  # the rest of a duration not a multiple
         scene, mark = episode.scene, episode.scene.mark_initial
         rows, cols = np.nonzero(mark.dirty)
         print(f"mark cells: {mark.z[rows].min() * 100:.1f}-{mark.z[rows].max() * 100:.1f} cm "

@@ -20,7 +20,6 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
 
 from acp_drake.cli import exit_on_user_error
 from acp_drake.dataset.collect import CollectParams
@@ -29,6 +28,7 @@ from acp_drake.dataset.wipe_takeover import find_wipe_takeover
 from acp_drake.run import build_teacher_diagram
 from acp_drake.station.poses import pose_transform
 from acp_drake.station.station import make_controller_plant, solve_initial_configuration
+from acp_drake.tasks.episode_simulator import advance_to, episode_simulator
 from acp_drake.tasks.wipe import draw_scene
 from acp_drake.tasks.wipe_episode import WIPER, tool_start_poses
 from acp_drake.tasks.wipe_teacher import MAX_FACING_ANGLE, WipePlan
@@ -91,16 +91,16 @@ def main() -> None:
         print(f"wiping arm joints {np.round(takeover.wiper_q, 2)}, IK from its tool pose "
               f"{np.round(q_ik, 2)}")
 
-        simulator = Simulator(diagram)
+        simulator = episode_simulator(scenario, diagram, episode)  # as `collect` runs it
         context = simulator.get_mutable_context()
         hand = diagram.GetSubsystemByName(f"{arm.name}_teacher_hand")
         tcp = diagram.GetSubsystemByName(f"{arm.name}_tcp_pose")
         plant, sensor = episode.station.plant, arms[WIPER].sensor
-        simulator.Initialize()
-        t = 0.0
-        while t < scenario.simulation_duration and not episode.monitor(context):
+        t, ended = 0.0, False
+        while t < scenario.simulation_duration and not ended:
             t = min(t + args.every, scenario.simulation_duration)
-            simulator.AdvanceTo(t)
+            ended = advance_to(simulator, t)
+            t = context.get_time()
             phase = hand.GetOutputPort("plan_state").Eval(hand.GetMyContextFromRoot(context))[0]
             p = tcp.get_output_port().Eval(tcp.GetMyContextFromRoot(context))[:3]
             force = sensor.GetOutputPort("wrench_world").Eval(

@@ -10,12 +10,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from pydrake.common import RandomGenerator
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-from pydrake.systems.framework import Context, Diagram, EventStatus
+from pydrake.systems.framework import Context, Diagram
 
 from acp_drake.config import Scenario
-from acp_drake.run import advance_in_steps
+from acp_drake.tasks.episode_simulator import advance_in_steps, episode_simulator
 
 
 def roll_out_until(scenario: Scenario, diagram: Diagram, episode,
@@ -23,24 +21,17 @@ def roll_out_until(scenario: Scenario, diagram: Diagram, episode,
     """Simulate `diagram` (a policy episode of `scenario`) from its seeded random context and
     return the root context where `look` first returned True, or None if the outcome settled
     or the time ran out first."""
-    simulator = Simulator(diagram)
-    ApplySimulatorConfig(scenario.simulator_config, simulator)
     next_look = [0.0]
     handed_over = [False]
 
-    def monitor(root: Context) -> EventStatus:
-        if episode.monitor(root):
-            return EventStatus.ReachedTermination(diagram, "the outcome is settled")
+    def watch(root: Context) -> str | None:
         if root.get_time() >= next_look[0]:
             next_look[0] = root.get_time() + period
             if look(root):
                 handed_over[0] = True
-                return EventStatus.ReachedTermination(diagram, "the teacher takes over")
-        return EventStatus.Succeeded()
+                return "the teacher takes over"
+        return None
 
-    simulator.set_monitor(monitor)
-    context = simulator.get_mutable_context()
-    diagram.SetRandomContext(context, RandomGenerator(scenario.random_seed))
-    simulator.Initialize()
+    simulator = episode_simulator(scenario, diagram, episode, watch=watch)
     advance_in_steps(simulator, scenario.simulation_duration)
-    return context if handed_over[0] else None
+    return simulator.get_mutable_context() if handed_over[0] else None

@@ -15,10 +15,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pydrake.common import RandomGenerator
 from pydrake.common.value import AbstractValue
 from pydrake.common.yaml import yaml_dump_typed
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Context, DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 from pydrake.systems.sensors import ImageRgba8U
@@ -30,6 +28,7 @@ from acp_drake.dataset.streams import ArmStreams, CameraStreams, Episode
 from acp_drake.errors import UserError
 from acp_drake.machine import machine_record
 from acp_drake.run import summarize
+from acp_drake.tasks.episode_simulator import episode_simulator
 from acp_drake.tasks.flip_episode import FlipEpisode, build_flip_episode
 from acp_drake.tasks.wipe_episode import WipeEpisode, build_wipe_episode
 
@@ -126,18 +125,8 @@ def simulate_episode(scenario: Scenario, workdir: Path) -> Episode:
     episode = build(builder, scenario, workdir)
     recorder = EpisodeRecorder(builder, episode)
     diagram = builder.Build()
-    simulator = Simulator(diagram)
-    ApplySimulatorConfig(scenario.simulator_config, simulator)
-
-    def monitor(root: Context) -> EventStatus:
-        if episode.monitor(root):  # the teacher has finished and the scene has settled
-            return EventStatus.ReachedTermination(diagram, "the teacher has finished")
-        return EventStatus.Succeeded()
-
-    simulator.set_monitor(monitor)
+    simulator = episode_simulator(scenario, diagram, episode)  # ends once the teacher is done
     context = simulator.get_mutable_context()
-    diagram.SetRandomContext(context, RandomGenerator(scenario.random_seed))
-    simulator.Initialize()
     wall_start = time.perf_counter()
     simulator.AdvanceTo(scenario.simulation_duration)
     summary = summarize(scenario, episode.station, diagram, context,
