@@ -21,7 +21,7 @@ policy is compliant along the stretch and stiff across it; a sliding sponge's fr
 tilts the force by up to about 29 degrees).
 `--return-offset D` runs the teacher back and forth (`wipe.return_stroke_offset`);
 `--scenario_text` is applied on top of the trial's scenario (the teacher's press force, say).
-Last, the episode's success, failure and wipes.
+Last, the episode's success, failure, wipes, mark before and after and the vase's turn.
 """
 
 from __future__ import annotations
@@ -159,7 +159,8 @@ def main() -> None:
                 print(line)
         summary = episode.summarize(context)
         print(json.dumps({k: summary.get(k) for k in ("success", "failure", "wipes",
-                                                      "initial_mark_cm2", "remaining_mark_cm2")}))
+                                                      "initial_mark_cm2", "remaining_mark_cm2",
+                                                      "vase_turn_deg")}))
 
 
 if __name__ == "__main__":
