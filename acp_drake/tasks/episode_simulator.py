@@ -10,6 +10,7 @@ and samples the flipped item's turn for the drop and stuck rules.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Protocol
 
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorStatus
@@ -20,13 +21,21 @@ from acp_drake.config import Scenario
 STEP = 0.1  # AdvanceTo's pieces of an episode [s]
 
 
-def episode_simulator(scenario: Scenario, diagram: Diagram, episode=None, *,
+class MonitoredEpisode(Protocol):
+    """A task episode (WipeEpisode, FlipEpisode): its monitor, called after every step, says
+    when its outcome is settled."""
+
+    def monitor(self, root: Context) -> bool: ...
+
+
+def episode_simulator(scenario: Scenario, diagram: Diagram,
+                      episode: MonitoredEpisode | None = None, *,
                       watch: Callable[[Context], str | None] | None = None) -> Simulator:
     """An initialised Simulator of `diagram` (of `scenario`): the scenario's SimulatorConfig,
-    the context seeded from scenario.random_seed and, for a task episode (an object with a
-    `monitor`), the episode's monitor called after every step, ending the simulation once the
-    episode says its outcome is settled. `watch`, called after it, ends the simulation too by
-    returning a reason (a takeover's handover)."""
+    the context seeded from scenario.random_seed and, for a task episode, the episode's monitor
+    called after every step, ending the simulation once the episode says its outcome is
+    settled. `watch`, called after it, ends the simulation too by returning a reason (a
+    takeover's handover)."""
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
 
