@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common import RandomDistribution
+from pydrake.systems.analysis import SimulatorStatus
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, RandomSource
 
@@ -63,7 +64,9 @@ def test_a_watch_ends_the_episode_with_its_reason_and_none_goes_to_the_end():
 
     simulator = episode_simulator(Scenario(), diagram, CountingEpisode(settle_at=10.0),
                                   watch=watch)
-    assert advance_in_steps(simulator, 1.0)
+    status = simulator.AdvanceTo(1.0)
+    assert status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition
+    assert status.message() == "handed over"
     assert abs(simulator.get_context().get_time() - 0.2) < 1e-6 and seen
 
     simulator = episode_simulator(Scenario(), noise_diagram()[0])
