@@ -17,9 +17,14 @@ from pathlib import Path
 
 from acp_drake.cli import UserErrorParser, exit_on_user_error
 from acp_drake.dataset import layout, store
-from acp_drake.dataset.labelling import episode_labels, label_store, load_label_config
+from acp_drake.dataset.labelling import (
+    LabelSettings,
+    episode_labels,
+    label_store,
+    load_label_settings,
+    settings_from_attrs,
+)
 from acp_drake.errors import UserError
-from acp_drake.learning.labels import LabelConfig
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -29,7 +34,8 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument("store", type=Path, help="the dataset, PATH.zarr")
     parser.add_argument("--config", type=Path, default=None,
                         help="YAML of LabelConfig fields (window_s, k_max, k_min, f_min, f_max, "
-                             "six_d, characteristic_length, edges)")
+                             "six_d, characteristic_length, edges) and an optional `arms` "
+                             "mapping of arm index to the fields that arm sets otherwise")
     parser.add_argument("--six_d", action="store_true",
                         help="the 6-D variant: torques count as forces at a length L")
     parser.add_argument("--plot", default=None, metavar="EPISODE",
@@ -47,7 +53,8 @@ def episode_by_name(path: Path, which: str) -> str:
     return name
 
 
-def plot(path: Path, which: str, out: Path, config: LabelConfig, explicit: bool) -> list[Path]:
+def plot(path: Path, which: str, out: Path, settings: LabelSettings,
+         explicit: bool) -> list[Path]:
     """Write the figures of one episode; stored labels unless parameters were given."""
     from acp_drake.dataset.plots import plot_episode  # matplotlib only when plotting
 
@@ -56,38 +63,42 @@ def plot(path: Path, which: str, out: Path, config: LabelConfig, explicit: bool)
     episode = store.read_episode(path, name, images=False)
     stored = episode.attrs.get(layout.LABELS_ATTR)
     if stored is not None and not explicit:
-        config = LabelConfig(**{f.name: stored[f.name] for f in dc.fields(LabelConfig)
-                                if f.name in stored})
+        settings = settings_from_attrs(stored)
         labels = [{layout.STIFFNESS: a.stiffness, layout.VIRTUAL_TARGET: a.virtual_target}
                   for a in episode.arms]
     else:
         try:
-            labels = episode_labels(episode, config)
+            labels = episode_labels(episode, settings)
         except ValueError as e:
             raise store.EpisodeError(path, name, f"cannot be labelled: {e}") from None
     if not out.parent.is_dir():
         raise UserError(f"folder does not exist for {out}")
     out.mkdir(exist_ok=True)
-    return plot_episode(episode, labels, config, name, out)
+    configs = [settings.for_arm(i) for i in range(len(episode.arms))]
+    return plot_episode(episode, labels, configs, name, out)
 
 
 @exit_on_user_error
 def main(argv: list[str] | None = None) -> None:
     """Entry point: parse flags, label or plot, report."""
     args = make_parser().parse_args(argv)
-    config = load_label_config(args.config, six_d=True if args.six_d else None)
+    settings = load_label_settings(args.config, six_d=True if args.six_d else None)
     if args.plot is not None:
         if args.out is None:
             raise UserError("--plot needs --out DIR")
         explicit = args.config is not None or args.six_d
-        for path in plot(args.store, args.plot, args.out, config, explicit):
+        for path in plot(args.store, args.plot, args.out, settings, explicit):
             print(f"wrote {path}")
         return
     if args.out is not None:
         raise UserError("--out goes with --plot")
-    report = label_store(args.store, config)
+    report = label_store(args.store, settings)
     print(report.line())
-    print(f"label parameters: {dc.asdict(config)}")
+    print(f"label parameters: {dc.asdict(settings.default)}")
+    for i, config in sorted(settings.arms.items()):
+        changed = {f.name: getattr(config, f.name) for f in dc.fields(config)
+                   if getattr(config, f.name) != getattr(settings.default, f.name)}
+        print(f"arm {i}: {changed}")
 
 
 if __name__ == "__main__":

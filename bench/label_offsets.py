@@ -31,7 +31,9 @@ def main() -> None:
         episode = root[name]
         if not episode.attrs["success"]:
             continue
-        params = params or episode.attrs["labels"]
+        if params is None:  # the arm's own settings where the store gives it any
+            labels = episode.attrs["labels"]
+            params = labels.get("arms", {}).get(str(args.arm), labels)
         arm = f"robot{args.arm}"
         k = episode[f"{arm}/stiffness"][:]
         offset = np.linalg.norm(episode[f"{arm}/virtual_target"][:, :3]
@@ -42,8 +44,9 @@ def main() -> None:
     if params is None:
         raise SystemExit(f"{args.store}: no labelled successful episodes")
     k, offset = np.concatenate(stiffness), 1000.0 * np.concatenate(offsets)
-    print(f"{args.store}: {len(k)} samples in contact; labels f_min {params['f_min']} N, "
-          f"f_max {params['f_max']} N, k {params['k_min']}-{params['k_max']} N/m")
+    print(f"{args.store}, arm {args.arm}: {len(k)} samples in contact; labels f_min "
+          f"{params['f_min']} N, f_max {params['f_max']} N, "
+          f"k {params['k_min']}-{params['k_max']} N/m")
     force = k * offset / 1000.0
     for q in (10, 25, 50, 75, 90):
         print(f"  {q:2d} %: k {np.percentile(k, q):6.0f} N/m, offset "

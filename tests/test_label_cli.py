@@ -1,6 +1,6 @@
 """Labelling a store (acp_drake.dataset.labelling, `python -m acp_drake.label`): the closed-form
 labels of synthetic episodes with a known push, in the right frame; idempotent reruns; the 6-D
-option; the plots; one-line errors with exit status 2."""
+option; an arm's own settings; the plots; one-line errors with exit status 2."""
 
 from __future__ import annotations
 
@@ -15,7 +15,12 @@ import zarr
 
 from acp_drake.control.rotations import quat_to_matrix
 from acp_drake.dataset import store
-from acp_drake.dataset.labelling import label_store, load_label_config
+from acp_drake.dataset.labelling import (
+    LabelSettings,
+    label_store,
+    load_label_settings,
+    settings_from_attrs,
+)
 from acp_drake.errors import UserError
 from acp_drake.label import main as label_main
 from acp_drake.learning.labels import LabelConfig
@@ -142,13 +147,46 @@ def test_an_interrupted_relabelling_leaves_the_episode_unlabelled(tmp_path: Path
 def test_label_configuration_from_yaml(tmp_path: Path) -> None:
     good = tmp_path / "labels.yaml"
     good.write_text("k_min: 300\nwindow_s: 0.5\n")
-    assert load_label_config(good) == dc.replace(LabelConfig(), k_min=300.0, window_s=0.5)
-    assert load_label_config(good, six_d=True).six_d
+    expected = dc.replace(LabelConfig(), k_min=300.0, window_s=0.5)
+    assert load_label_settings(good) == LabelSettings(expected)
+    assert load_label_settings(good, six_d=True).default.six_d
+    good.write_text("f_max: 2\narms:\n  1: {f_max: 5, window_s: 0.5}\n")
+    settings = load_label_settings(good, six_d=True)
+    assert settings.default == dc.replace(LabelConfig(), f_max=2.0, six_d=True)
+    assert settings.for_arm(0) == settings.default
+    assert settings.for_arm(1) == dc.replace(LabelConfig(), window_s=0.5, six_d=True)
     for text, message in (("k_min: 9000\n", "k_min"), ("stiff: 3\n", "unknown label setting"),
-                          ("k_min: [1]\n", "must be a float"), ("[1, 2", "malformed")):
+                          ("k_min: [1]\n", "must be a float"), ("[1, 2", "malformed"),
+                          ("arms: {1: {k_min: 9000}}\n", "label configuration of arm 1"),
+                          ("arms: {one: {f_max: 3}}\n", "not an arm index"),
+                          ("arms: [1]\n", "arms must map"),
+                          ("arms: {1: 3}\n", "arms: 1: expected a mapping"),
+                          ("arms: {1: {six_d: true}}\n", "same for every arm"),
+                          ("arms: {1: {stiff: 3}}\n", "unknown label setting")):
         good.write_text(text)
         with pytest.raises(UserError, match=message):
-            load_label_config(good)
+            load_label_settings(good)
+
+
+def test_an_arm_with_its_own_settings_gets_its_own_labels(tmp_path: Path) -> None:
+    """The wiping task's holding arm (arm 1) on its own force ramp: arm 0 keeps the default
+    settings, arm 1 gets the closed form of its own, and the episode records both."""
+    wrench_T = np.array([0.0, 0.0, 3.0, 0.0, 0.0, 0.0])  # |f| = 3 N: on both ramps below
+    path = make_store(tmp_path / "d.zarr", [constant_push(np.eye(3), wrench_T, n_arms=2)])
+    settings = LabelSettings(dc.replace(LabelConfig(), f_max=4.0), {1: LabelConfig()})
+    label_store(path, settings, progress=False)
+    k0, *_ = read_labels(path, arm=0)
+    k1, _, _, attrs = read_labels(path, arm=1)
+    np.testing.assert_allclose(k0, K_MAX + (3.0 - F_MIN) / (4.0 - F_MIN) * (K_MIN - K_MAX))
+    np.testing.assert_allclose(k1, k_closed_form(3.0))
+    assert attrs["labels"]["f_max"] == 4.0 and attrs["labels"]["arms"]["1"]["f_max"] == F_MAX
+    assert settings_from_attrs(attrs["labels"]) == settings
+    label_main([str(path), "--plot", "0", "--out", str(tmp_path / "figures")])  # stored ones
+    assert len(list((tmp_path / "figures").iterdir())) == 3
+    one_arm = make_store(tmp_path / "one.zarr", [constant_push(np.eye(3), wrench_T)])
+    with pytest.raises(store.EpisodeError, match="name arm 1, but the episode has 1 arm"):
+        label_store(one_arm, settings, progress=False)
+    assert "labels" not in store.check_episode(one_arm, "episode_0000")
 
 
 def test_plots_are_written(tmp_path: Path, capsys) -> None:

@@ -11,7 +11,7 @@ from types import SimpleNamespace
 import pytest
 
 from acp_drake.config import default_scenario_file, load_scenario
-from acp_drake.dataset.labelling import load_label_config
+from acp_drake.dataset.labelling import load_label_settings
 from acp_drake.evaluate import main as evaluate_main
 from acp_drake.learning.labels import LabelConfig
 from acp_drake.policy.checkpoint import load_checkpoint, load_policy
@@ -95,8 +95,9 @@ def test_the_two_baselines_are_one_network(task):
 def test_the_labels_depart_from_the_paper_in_f_max_only(task):
     """policies/<task>/label.yaml (README "Item flipping", "Vase wiping"): the paper's rule,
     its ramp ending at 2 N instead of 5 N."""
-    config = load_label_config(SHIPPED_DIR / task / "label.yaml")
-    assert config.f_max == 2.0
+    settings = load_label_settings(SHIPPED_DIR / task / "label.yaml")
+    config = settings.default
+    assert config.f_max == 2.0 and not settings.arms
     assert dc.replace(config, f_max=LabelConfig().f_max) == LabelConfig()
 
 

@@ -4,7 +4,7 @@ acp_drake.learning.labels): per arm and robot sample, the stiffness and the virt
 The wrench (sensor rate) is filtered at its own timestamps and interpolated to the pose times
 (robot rate) inside compute_labels; both streams share the simulation clock. Rerunning replaces
 the labels; the label parameters and the code version are stored in the episode's `labels`
-attribute.
+attribute. The settings may label an arm with parameters of its own (LabelSettings.arms).
 """
 
 from __future__ import annotations
@@ -25,24 +25,62 @@ from acp_drake.errors import UserError
 from acp_drake.learning.labels import LabelConfig, compute_labels
 
 
-def load_label_config(path: Path | None = None, six_d: bool | None = None) -> LabelConfig:
-    """LabelConfig from a YAML mapping of its fields (defaults: REFERENCE.md section 1), with
-    `six_d` overriding the file; checked on a tiny input."""
-    config = LabelConfig()
+@dc.dataclass
+class LabelSettings:
+    """A store's label settings: the LabelConfig of every arm, and those of the arms (by index)
+    labelled otherwise, e.g. the wiping task's holding arm (arm 1) on its own force ramp."""
+
+    default: LabelConfig = dc.field(default_factory=LabelConfig)
+    arms: dict[int, LabelConfig] = dc.field(default_factory=dict)
+
+    def for_arm(self, i: int) -> LabelConfig:
+        """The settings arm `i` is labelled with."""
+        return self.arms.get(i, self.default)
+
+
+# Per-arm settings may change the ramp and the filter, not what a label is.
+ARM_FIXED_FIELDS = ("six_d", "characteristic_length")
+
+
+def load_label_settings(path: Path | None = None, six_d: bool | None = None) -> LabelSettings:
+    """LabelSettings from a YAML mapping of LabelConfig fields (defaults: REFERENCE.md section
+    1) and an optional `arms` mapping of arm index to the fields that arm sets on top of them;
+    `six_d` overrides the file; each arm's settings checked on a tiny input."""
+    default, arms = LabelConfig(), {}
     if path is not None:
-        config = dc.replace(config, **_read_fields(Path(path), config))
+        data = _read_mapping(Path(path))
+        per_arm = data.pop("arms", None) or {}
+        default = dc.replace(default, **_typed_fields(data, default, path))
+        if not isinstance(per_arm, dict):
+            raise UserError(f"{path}: arms must map an arm index to label settings, "
+                            f"got {per_arm!r}")
+        for index, fields in per_arm.items():
+            if not isinstance(index, int) or isinstance(index, bool) or index < 0:
+                raise UserError(f"{path}: arms: {index!r} is not an arm index (0, 1, ...)")
+            if not isinstance(fields, dict):
+                raise UserError(f"{path}: arms: {index}: expected a mapping of LabelConfig "
+                                f"fields, got {fields!r}")
+            fixed = sorted(set(fields) & set(ARM_FIXED_FIELDS))
+            if fixed:
+                raise UserError(f"{path}: arms: {index}: {', '.join(fixed)} must be the same "
+                                "for every arm")
+            arms[index] = dc.replace(default, **_typed_fields(fields, default, path))
     if six_d is not None:
-        config = dc.replace(config, six_d=six_d)
+        default = dc.replace(default, six_d=six_d)
+        arms = {i: dc.replace(c, six_d=six_d) for i, c in arms.items()}
+    settings = LabelSettings(default, arms)
     pose = np.tile([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], (2, 1))
-    try:
-        compute_labels(pose, [0.0, 1.0], np.zeros((2, 6)), [0.0, 1.0], config)
-    except ValueError as e:
-        raise UserError(f"label configuration: {e}") from None
-    return config
+    for i, config in [(None, default), *arms.items()]:
+        try:
+            compute_labels(pose, [0.0, 1.0], np.zeros((2, 6)), [0.0, 1.0], config)
+        except ValueError as e:
+            where = "" if i is None else f" of arm {i}"
+            raise UserError(f"label configuration{where}: {e}") from None
+    return settings
 
 
-def _read_fields(path: Path, defaults: LabelConfig) -> dict[str, Any]:
-    """The fields a label-configuration YAML file sets, typed like the defaults."""
+def _read_mapping(path: Path) -> dict[str, Any]:
+    """The YAML mapping of a label-configuration file."""
     if not path.is_file():
         raise UserError(f"label configuration not found: {path}")
     try:
@@ -53,11 +91,16 @@ def _read_fields(path: Path, defaults: LabelConfig) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise UserError(f"malformed label configuration ({path}): expected a mapping of "
                         "LabelConfig fields")
+    return data
+
+
+def _typed_fields(data: dict[str, Any], defaults: LabelConfig, path: Path) -> dict[str, Any]:
+    """The LabelConfig fields `data` sets, typed like the defaults."""
     fields = {}
     for name, value in data.items():
         if not hasattr(defaults, name):
             known = ", ".join(f.name for f in dc.fields(LabelConfig))
-            raise UserError(f"{path}: unknown label setting {name!r} (known: {known})")
+            raise UserError(f"{path}: unknown label setting {name!r} (known: {known}, arms)")
         kind = type(getattr(defaults, name))
         if kind is float and isinstance(value, int | float) and not isinstance(value, bool):
             value = float(value)
@@ -67,9 +110,22 @@ def _read_fields(path: Path, defaults: LabelConfig) -> dict[str, Any]:
     return fields
 
 
-def label_attrs(config: LabelConfig) -> dict[str, Any]:
-    """What the episode's `labels` attribute records."""
-    return {**dc.asdict(config), "code_version": code_version()}
+def label_attrs(settings: LabelSettings) -> dict[str, Any]:
+    """What the episode's `labels` attribute records: the default settings' fields, the
+    per-arm settings under `arms` (keyed by the arm's index as text) where there are any."""
+    attrs: dict[str, Any] = dc.asdict(settings.default)
+    if settings.arms:
+        attrs["arms"] = {str(i): dc.asdict(c) for i, c in sorted(settings.arms.items())}
+    return {**attrs, "code_version": code_version()}
+
+
+def settings_from_attrs(attrs: dict[str, Any]) -> LabelSettings:
+    """The LabelSettings an episode's `labels` attribute records (label_attrs' inverse)."""
+    def config(record: dict[str, Any]) -> LabelConfig:
+        return LabelConfig(**{f.name: record[f.name] for f in dc.fields(LabelConfig)
+                              if f.name in record})
+    return LabelSettings(config(attrs), {int(i): config(c)
+                                         for i, c in attrs.get("arms", {}).items()})
 
 
 INPUTS = (layout.ROBOT_TIME, layout.POSE, layout.WRENCH_TIME, layout.WRENCH)  # what labels read
@@ -84,10 +140,26 @@ def arm_labels(arm: dict[str, np.ndarray], config: LabelConfig) -> dict[str, np.
             layout.VIRTUAL_TARGET: labels["virtual_target"]}
 
 
-def episode_labels(episode: Episode, config: LabelConfig) -> list[dict[str, np.ndarray]]:
+def _check_arms(settings: LabelSettings, n_arms: int) -> None:
+    """ValueError where the settings name an arm the episode does not have."""
+    missing = sorted(i for i in settings.arms if i >= n_arms)
+    if missing:
+        raise ValueError(f"the label settings name arm {missing[0]}, but the episode has "
+                         f"{n_arms} arm{'s' if n_arms != 1 else ''}")
+
+
+def episode_labels(episode: Episode,
+                   settings: LabelSettings | LabelConfig) -> list[dict[str, np.ndarray]]:
     """arm_labels of every arm of an episode in memory."""
-    return [arm_labels({key: getattr(arm, key) for key in INPUTS}, config)
-            for arm in episode.arms]
+    settings = as_settings(settings)
+    _check_arms(settings, len(episode.arms))
+    return [arm_labels({key: getattr(arm, key) for key in INPUTS}, settings.for_arm(i))
+            for i, arm in enumerate(episode.arms)]
+
+
+def as_settings(settings: LabelSettings | LabelConfig) -> LabelSettings:
+    """One LabelConfig as the settings of every arm; LabelSettings as they are."""
+    return LabelSettings(settings) if isinstance(settings, LabelConfig) else settings
 
 
 @dc.dataclass
@@ -109,12 +181,13 @@ class LabelReport:
                 f"{self.compute_time_s:.2f} s computing")
 
 
-def label_store(path: Path, config: LabelConfig, names: list[str] | None = None,
-                progress: bool = True) -> LabelReport:
+def label_store(path: Path, settings: LabelSettings | LabelConfig,
+                names: list[str] | None = None, progress: bool = True) -> LabelReport:
     """Compute and store the labels of the episodes `names` (default: all) of the store."""
     path = Path(path)
+    settings = as_settings(settings)
     store.open_store(path)
-    attrs = label_attrs(config)
+    attrs = label_attrs(settings)
     start = time.perf_counter()
     computing = 0.0
     n_pose = n_wrench = 0
@@ -125,7 +198,8 @@ def label_store(path: Path, config: LabelConfig, names: list[str] | None = None,
             _, arms = store.read_arms(path, name, INPUTS)
             t0 = time.perf_counter()
             try:
-                labels = [arm_labels(arm, config) for arm in arms]
+                _check_arms(settings, len(arms))
+                labels = [arm_labels(arm, settings.for_arm(i)) for i, arm in enumerate(arms)]
             except ValueError as e:
                 raise store.EpisodeError(path, name, f"cannot be labelled: {e}") from None
             computing += time.perf_counter() - t0

@@ -7,6 +7,7 @@ by the Agg renderer.
 from __future__ import annotations
 
 import io
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -45,7 +46,7 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
-def stiffness_figure(episode: Episode, labels: list[dict], config: LabelConfig,
+def stiffness_figure(episode: Episode, labels: list[dict], configs: Sequence[LabelConfig],
                      name: str) -> Figure:
     """Per arm: the scalar label k and the labelled stiffness K = S diag(k, k_max, k_max) S^T
     (compliant along f, the direction from the pose to the virtual target) along each world
@@ -54,7 +55,8 @@ def stiffness_figure(episode: Episode, labels: list[dict], config: LabelConfig,
     n = len(episode.arms)
     fig = Figure(figsize=(9, 2.8 * n + 0.6), layout="constrained")
     axes = fig.subplots(n, 1, squeeze=False)[:, 0]
-    for i, (arm, lab, ax) in enumerate(zip(episode.arms, labels, axes, strict=True)):
+    for i, (arm, lab, ax, config) in enumerate(zip(episode.arms, labels, axes, configs,
+                                                   strict=True)):
         d = lab[layout.VIRTUAL_TARGET][:, :3] - arm.pose[:, :3]
         K = stiffness_matrix(d, lab[layout.STIFFNESS], k_high=config.k_max,
                              min_direction=1e-12)
@@ -71,7 +73,7 @@ def stiffness_figure(episode: Episode, labels: list[dict], config: LabelConfig,
     return fig
 
 
-def trajectory_figure(episode: Episode, labels: list[dict], config: LabelConfig,
+def trajectory_figure(episode: Episode, labels: list[dict], configs: Sequence[LabelConfig],
                       name: str) -> Figure:
     """Per arm, in 3-D: the reference (measured) and virtual-target paths, and every
     ARROW_PERIOD the compliant direction (towards the virtual target), drawn ARROW_LENGTH
@@ -79,7 +81,7 @@ def trajectory_figure(episode: Episode, labels: list[dict], config: LabelConfig,
     n = len(episode.arms)
     fig = Figure(figsize=(6.0 * n, 5.8), layout="constrained")
     cmap = colormaps["viridis"]
-    for i, (arm, lab) in enumerate(zip(episode.arms, labels, strict=True)):
+    for i, (arm, lab, config) in enumerate(zip(episode.arms, labels, configs, strict=True)):
         ax = fig.add_subplot(1, n, i + 1, projection="3d")
         p, v, k = arm.pose[:, :3], lab[layout.VIRTUAL_TARGET][:, :3], lab[layout.STIFFNESS]
         ax.plot(*p.T, color="tab:blue", lw=1.2, label="reference (measured)")
@@ -112,14 +114,14 @@ def trajectory_figure(episode: Episode, labels: list[dict], config: LabelConfig,
     return fig
 
 
-def wrench_figure(episode: Episode, config: LabelConfig, name: str) -> Figure:
+def wrench_figure(episode: Episode, configs: Sequence[LabelConfig], name: str) -> Figure:
     """Per arm: the compensated tool-frame force and torque at the sensor rate, their centred
     moving average (what the labels use), |f| against f_min and f_max, and the teacher's hand
     force for reference."""
     n = len(episode.arms)
     fig = Figure(figsize=(10, 2.6 * 3 * n / 1.5), layout="constrained")
     axes = fig.subplots(3 * n, 1, sharex=True, squeeze=False)[:, 0]
-    for i, arm in enumerate(episode.arms):
+    for i, (arm, config) in enumerate(zip(episode.arms, configs, strict=True)):
         filtered = centred_moving_average(arm.wrench, arm.wrench_time, config.window_s,
                                           edges=config.edges)
         ax_f, ax_t, ax_m = axes[3 * i: 3 * i + 3]
@@ -152,12 +154,14 @@ def wrench_figure(episode: Episode, config: LabelConfig, name: str) -> Figure:
     return fig
 
 
-def plot_episode(episode: Episode, labels: list[dict], config: LabelConfig, name: str,
-                 out: Path) -> list[Path]:
-    """Write the three figures of episode `name` into the folder `out`; return their paths."""
+def plot_episode(episode: Episode, labels: list[dict], configs: Sequence[LabelConfig],
+                 name: str, out: Path) -> list[Path]:
+    """Write the three figures of episode `name` into the folder `out` (`configs`: each arm's
+    label settings); return their paths."""
     out = Path(out)
     return [
-        _save(stiffness_figure(episode, labels, config, name), out / f"{name}_stiffness.png"),
-        _save(trajectory_figure(episode, labels, config, name), out / f"{name}_trajectory.png"),
-        _save(wrench_figure(episode, config, name), out / f"{name}_wrench.png"),
+        _save(stiffness_figure(episode, labels, configs, name), out / f"{name}_stiffness.png"),
+        _save(trajectory_figure(episode, labels, configs, name),
+              out / f"{name}_trajectory.png"),
+        _save(wrench_figure(episode, configs, name), out / f"{name}_wrench.png"),
     ]
