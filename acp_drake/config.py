@@ -415,6 +415,20 @@ class Scenario:
             raise UserError(f"plant_config.time_step must be positive (a discrete plant), got {dt}")
         if self.simulation_duration <= 0:
             raise UserError(f"simulation_duration must be positive, got {self.simulation_duration}")
+        if not 0 <= self.random_seed < 2 ** 32:  # Drake's RandomGenerator takes 32 bits
+            raise UserError(f"the random seed must be an integer in [0, 2^32), got "
+                            f"{self.random_seed}")
+        _validate_physical(self.wipe, "wipe", positive=(
+            "vase_mass", "tool_force_limit", "cleaning_period", "hold_force", "vase_height"),
+            non_negative=("vase_mu", "pressure_threshold", "speed_threshold", "push_force",
+                          "push_duration", "position_jitter", "yaw_jitter",
+                          "contact_off_force"), counts=("max_wipes", "max_strokes"))
+        _validate_physical(self.flip, "flip", positive=("tool_force_limit", "stuck_time",
+                                                        "release_deg", "contact_on_force"),
+                           non_negative=("push_gap", "position_jitter", "yaw_jitter"), counts=())
+        if not self.wipe.contact_off_force < self.wipe.contact_on_force:
+            raise UserError(f"wipe.contact_off_force must be below wipe.contact_on_force, got "
+                            f"{self.wipe.contact_off_force} and {self.wipe.contact_on_force}")
         for arm in self.arms:
             _validate_arm(arm, dt)
         if self.script.stiffness_override:
@@ -487,6 +501,25 @@ class Scenario:
         for task in TASKS:
             _validate_camera(getattr(self, task).camera, f"{task}.camera")
         return self
+
+
+def _validate_physical(task: WipeTaskConfig | FlipTaskConfig, where: str, *,
+                       positive: tuple[str, ...], non_negative: tuple[str, ...],
+                       counts: tuple[str, ...]) -> None:
+    """A task's masses, forces, times and counts: finite and of the right sign (a zero mass
+    would stop the plant at its first step with an inertia error, far from the YAML key)."""
+    for name in positive:
+        value = getattr(task, name)
+        if not (math.isfinite(value) and value > 0):
+            raise UserError(f"{where}.{name} must be finite and > 0, got {value}")
+    for name in non_negative:
+        value = getattr(task, name)
+        if not (math.isfinite(value) and value >= 0):
+            raise UserError(f"{where}.{name} must be finite and >= 0, got {value}")
+    for name in counts:
+        value = getattr(task, name)
+        if value < 1:
+            raise UserError(f"{where}.{name} must be at least 1, got {value}")
 
 
 def _validate_takeover(takeover: FlipTakeoverConfig | WipeTakeoverConfig, where: str,

@@ -75,6 +75,9 @@ def error_cases(tmp: Path) -> dict[str, Case]:
             ("admittance.mass", "positive", "-1")),
         "summary-folder-missing": Case(["--summary", str(missing_dir / "summary.json")],
                                        ("does not exist", str(missing_dir))),
+        "negative-seed": Case(["--seed", "-1"], ("random seed", "-1")),
+        "massless-vase": Case(["--task", "wipe", "--policy", "teacher", "--scenario_text",
+                               "{wipe: {vase_mass: 0}}"], ("wipe.vase_mass", "> 0")),
     }
 
 
@@ -122,7 +125,7 @@ def runs(tmp_path_factory):
 ERROR_CASES = sorted([
     "unknown-task", "unknown-task-in-scenario", "malformed-yaml-file", "unknown-field-in-text",
     "model-does-not-parse", "asymmetric-stiffness", "indefinite-stiffness", "negative-mass",
-    "summary-folder-missing",
+    "summary-folder-missing", "negative-seed", "massless-vase",
 ])
 
 
