@@ -76,11 +76,21 @@ def test_execution_settings_are_written_into_the_exported_config(tmp_path):
     assert load_policy(source).config.waypoint_interpolation == "pose"  # the source unchanged
 
 
+def test_an_arms_k_high_is_an_execution_setting(tmp_path):
+    source, exported = tmp_path / "policy.pt", tmp_path / "soft.pt"
+    save_checkpoint(source, ACPPolicy(tiny_config("acp", "flip")), final=True)
+    main([str(source), str(exported), "--execution_text", "{arm_k_high: [1200]}"])
+    assert load_policy(exported).config.decoder_k_highs == [1200.0]
+    assert load_policy(source).config.decoder_k_highs == [5000.0]
+
+
 @pytest.mark.parametrize("text,message", [
     ("{horizon: 8}", "horizon cannot be changed after training"),
     ("{crossfade_steps: 99}", "crossfade_steps must be in"),
     ("{waypoint_interpolation: cubic}", "waypoint_interpolation must be"),
     ("{plan_samples: 0}", "plan_samples must be >= 1"),
+    ("{arm_k_high: [1000, 2000]}", "arm_k_high needs one positive stiffness per arm"),
+    ("{arm_k_high: [-1000]}", "arm_k_high needs one positive stiffness per arm"),
     ("[1", "is not YAML"),
     ("3", "must be a mapping"),
 ])

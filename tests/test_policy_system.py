@@ -89,7 +89,7 @@ def build(system: PolicySystem, force_size: int):
         builder.Connect(force.get_output_port(), encoder.get_input_port())
         force = encoder
     builder.Connect(force.get_output_port(), system.GetInputPort("arm_force"))
-    decoder = builder.AddSystem(ComplianceDecoder(k_high=system.decoder_k_high))
+    decoder = builder.AddSystem(ComplianceDecoder(k_high=system.decoder_k_highs[0]))
     for port in ("reference_pose", "virtual_target", "stiffness_k"):
         builder.Connect(system.GetOutputPort(f"arm_{port}"), decoder.GetInputPort(port))
     diagram = builder.Build()
@@ -236,7 +236,7 @@ def test_trained_policy_instance_in_the_diagram_and_baseline_stiffness(variant, 
     config = tiny_config(variant, "flip")
     policy = ACPPolicy(config).eval()
     system = PolicySystem.from_policy(policy, arm_names=["arm"], execute_steps=4)
-    assert system.force_input == "spectrogram" and system.decoder_k_high == (k or 5000.0)
+    assert system.force_input == "spectrogram" and system.decoder_k_highs == [k or 5000.0]
     simulator, diagram, decoder = build(system, 6000)
     for t in (0.05, 0.33, 0.61):
         simulator.AdvanceTo(t)
@@ -346,3 +346,31 @@ def test_a_policy_runs_with_the_camera_it_was_trained_on():
     assert camera.enabled and camera.mount == config.camera_mount
     assert camera.fov_deg == 120.0 and camera.fps == pytest.approx(1.0 / config.obs_dt)
     assert camera.size == [config.image_size[1], config.image_size[0]]
+
+
+def test_each_arm_is_executed_with_its_own_k_high():
+    """`arm_k_high` gives each arm's ComplianceDecoder its stiffness across the compliant
+    direction: before the first plan each arm holds its pose with that k in every direction."""
+    from acp_drake.policy.deploy import attach_policy
+    from acp_drake.station.cameras import add_wrist_cameras
+    from acp_drake.station.station import add_station
+    from tests.conftest import quiet_scenario
+
+    config = tiny_config("acp", "wipe", arm_k_high=[1200.0, 4000.0])
+    builder = DiagramBuilder()
+    station = add_station(builder, quiet_scenario("wipe_bimanual.yaml"))
+    cameras = add_wrist_cameras(builder, station, WristCameraConfig(size=[32, 32]))
+    wiring = attach_policy(builder, station, cameras, ACPPolicy(config).eval(), seed=0)
+    assert wiring.policy.decoder_k_highs == [1200.0, 4000.0]
+    simulator = Simulator(builder.Build())
+    simulator.Initialize()
+    root = simulator.get_context()
+    for decoder, k in zip(wiring.decoders, (1200.0, 4000.0), strict=True):
+        K = decoder.GetOutputPort("stiffness").Eval(decoder.GetMyContextFromRoot(root))
+        np.testing.assert_allclose(np.reshape(K, (3, 3)), k * np.eye(3))
+
+
+def test_a_k_high_per_arm_must_name_every_arm():
+    policy = ACPPolicy(tiny_config("acp", "flip")).eval()
+    with pytest.raises(ValueError, match="one value per arm"):
+        PolicySystem(policy, arm_names=["arm"], decoder_k_high=[1000.0, 2000.0])

@@ -7,6 +7,7 @@ numbers (REFERENCE.md section 4). `for_variant` fills in what a variant implies.
 # No `from __future__ import annotations` here: yaml_load_typed reads the field types at run
 # time.
 import dataclasses as dc
+import math
 from pathlib import Path
 
 import yaml
@@ -29,7 +30,8 @@ TASK_ARMS = {"wipe": 2, "flip": 1}
 BASELINE_STIFFNESS = {"stiff": 5000.0, "compliant": 500.0}
 # How a trained network's plans are executed: these can change after training.
 EXECUTION_FIELDS = ("execute_steps", "num_inference_steps", "waypoint_interpolation",
-                    "crossfade_steps", "plan_samples", "plan_selection", "sampling_seed_offset")
+                    "crossfade_steps", "plan_samples", "plan_selection", "sampling_seed_offset",
+                    "arm_k_high")
 
 
 @dc.dataclass
@@ -169,6 +171,10 @@ class PolicyConfig:
     # actions, which a small model on a small budget learns far sooner).
     prediction_type: str = "epsilon"
     k_high: float = 5000.0  # stiffness across the compliant direction [N/m]
+    # ACP's k_high per arm when it runs, in the order of the arms [N/m]; empty (the default)
+    # executes every arm with k_high. The labels do not use k_high, so it may change after
+    # training. Checkpoints saved before this field existed have none.
+    arm_k_high: list[float] = dc.field(default_factory=list)
     # How an ACP action holds the virtual target (acp_drake.policy.actions): "observed"
     # (relative to the observed pose, as the authors' code), "offset" (relative to the
     # waypoint's reference pose) or "force" (the spring force k (vt - ref) in the reference
@@ -215,8 +221,17 @@ class PolicyConfig:
 
     @property
     def decoder_k_high(self) -> float:
-        """k_high of the ComplianceDecoder that executes this policy (the baselines' k)."""
-        return self.uniform_stiffness or self.k_high
+        """k_high of the ComplianceDecoder that executes this policy (the baselines' k); the
+        first arm's where `arm_k_high` sets one per arm."""
+        return self.decoder_k_highs[0]
+
+    @property
+    def decoder_k_highs(self) -> list[float]:
+        """Each arm's ComplianceDecoder k_high: a baseline's uniform k, `arm_k_high`, or
+        k_high for every arm."""
+        if self.uniform_stiffness:
+            return [self.uniform_stiffness] * self.n_arms
+        return [float(k) for k in self.arm_k_high] or [self.k_high] * self.n_arms
 
     @classmethod
     def paper(cls, task: str = "wipe", variant: str = "acp") -> "PolicyConfig":
@@ -265,6 +280,11 @@ class PolicyConfig:
             (self.waypoint_interpolation in WAYPOINT_INTERPOLATIONS,
              f"waypoint_interpolation must be one of {WAYPOINT_INTERPOLATIONS}"),
             (self.plan_samples >= 1, "plan_samples must be >= 1"),
+            (len(self.arm_k_high) in (0, self.n_arms)
+             and all(math.isfinite(k) and k > 0.0 for k in self.arm_k_high),
+             "arm_k_high needs one positive stiffness per arm (or none)"),
+            (not self.arm_k_high or self.predicts_stiffness,
+             "arm_k_high is for ACP variants (a baseline's stiffness is uniform)"),
             (self.sampling_seed_offset >= 0, "sampling_seed_offset must be >= 0"),
             (self.plan_selection in PLAN_SELECTIONS,
              f"plan_selection must be one of {PLAN_SELECTIONS}"),

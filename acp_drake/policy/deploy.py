@@ -26,12 +26,13 @@ def add_policy_system(builder: DiagramBuilder, station, cameras: list, system: P
                       spectrogram: SpectrogramConfig | None = None) -> PolicyWiring:
     """Adds `system` and connects it: camera c's color_image, each arm's TcpPose output and
     force (a SpectrogramEncoder on the sensor's wrench_buffer, or the buffer itself), and its
-    outputs through a ComplianceDecoder(k_high=system.decoder_k_high) into the arm's admittance
-    controller (target_pose, stiffness). Arm names must match the station's."""
+    outputs through a ComplianceDecoder (k_high: the arm's in system.decoder_k_highs) into the
+    arm's admittance controller (target_pose, stiffness). Arm names must match the station's."""
     builder.AddNamedSystem("policy", system)
     spectrogram = SpectrogramConfig() if spectrogram is None else spectrogram
     decoders, encoders = [], []
-    for arm, name in zip(station.arms, system.arm_names, strict=True):
+    for arm, name, k_high in zip(station.arms, system.arm_names, system.decoder_k_highs,
+                                 strict=True):
         if arm.config.name != name:
             raise ValueError(f"the policy's arm {name!r} is not the station's "
                              f"{arm.config.name!r}")
@@ -51,7 +52,7 @@ def add_policy_system(builder: DiagramBuilder, station, cameras: list, system: P
                 encoders.append(encoder)
             builder.Connect(buffer, system.GetInputPort(f"{name}_force"))
         decoder = builder.AddNamedSystem(f"{name}_decoder",
-                                         ComplianceDecoder(k_high=system.decoder_k_high))
+                                         ComplianceDecoder(k_high=k_high))
         for port in ("reference_pose", "virtual_target", "stiffness_k"):
             builder.Connect(system.GetOutputPort(f"{name}_{port}"), decoder.GetInputPort(port))
         builder.Connect(decoder.GetOutputPort("target_pose"),

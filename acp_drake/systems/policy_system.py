@@ -85,7 +85,7 @@ class PolicySystem(LeafSystem):
                  n_obs_images: int = 2, image_stride: int = 1, n_obs_poses: int = 3,
                  image_size: Sequence[int] = (96, 96),
                  force_shape: Sequence[int] = spectrogram_shape(), wrench_buffer_size: int = 1000,
-                 k_high: float = 5000.0, decoder_k_high: float | None = None,
+                 k_high: float = 5000.0, decoder_k_high: float | Sequence[float] | None = None,
                  tick_offset: float = 0.001, seed: int | None = None) -> None:
         super().__init__()
         if force_input not in FORCE_INPUTS:
@@ -116,8 +116,14 @@ class PolicySystem(LeafSystem):
         self.horizon, self.execute_steps, self.period = horizon, execute_steps, period
         self.crossfade_steps, self.waypoint_interpolation = crossfade_steps, waypoint_interpolation
         self.k_high = k_high
-        # The ComplianceDecoder's k_high for this policy (a baseline's uniform stiffness).
-        self.decoder_k_high = k_high if decoder_k_high is None else decoder_k_high
+        # Each arm's ComplianceDecoder k_high (a baseline's uniform stiffness, or per arm).
+        decoder_k_high = k_high if decoder_k_high is None else decoder_k_high
+        self.decoder_k_highs = ([float(decoder_k_high)] * len(self.arm_names)
+                                if np.isscalar(decoder_k_high) else
+                                [float(k) for k in decoder_k_high])
+        if len(self.decoder_k_highs) != len(self.arm_names):
+            raise ValueError(f"decoder_k_high needs one value per arm ({len(self.arm_names)}), "
+                             f"got {len(self.decoder_k_highs)}")
         h, w = image_size
         self._force_shape = (tuple(force_shape) if force_input == "spectrogram"
                              else (wrench_buffer_size, 6))
@@ -169,7 +175,7 @@ class PolicySystem(LeafSystem):
                    n_obs_images=cfg.n_obs_images, image_stride=cfg.image_stride,
                    n_obs_poses=cfg.n_obs_poses,
                    image_size=cfg.image_size, k_high=cfg.k_high,
-                   decoder_k_high=cfg.decoder_k_high, tick_offset=tick_offset, seed=seed)
+                   decoder_k_high=cfg.decoder_k_highs, tick_offset=tick_offset, seed=seed)
 
     # -- the 10 Hz tick ------------------------------------------------------------------
 
