@@ -261,17 +261,17 @@ def test_baselines_produce_their_uniform_stiffness():
     observed, ref = random_poses(rng), random_poses(rng, 16)
     for variant, k in (("stiff", 5000.0), ("compliant", 500.0)):
         config = PolicyConfig().for_variant(variant)
-        assert config.action_dim_per_arm == 9 and config.decoder_k_high == k
+        assert config.action_dim_per_arm == 9 and set(config.decoder_k_highs) == {k}
         out = decode_actions(encode_actions(ref, observed), observed, config.uniform_stiffness)
         assert np.allclose(out["virtual_target"], out["reference_pose"])
-        K = stiffness_matrices(out, k_high=config.decoder_k_high)
+        K = stiffness_matrices(out, k_high=config.decoder_k_highs[0])
         assert np.allclose(K, k * np.eye(3))
     acp = PolicyConfig()
     assert acp.action_dim == 38 and acp.for_task("flip").action_dim == 19
     virt = ref.copy()
     virt[:, 2] -= 0.01  # pressing 1 cm down with k = 300 N/m
     K = stiffness_matrices({"reference_pose": ref, "virtual_target": virt,
-                            "stiffness": np.full(16, 300.0)}, acp.decoder_k_high)
+                            "stiffness": np.full(16, 300.0)}, acp.decoder_k_highs[0])
     assert np.allclose(K[:, 2, 2], 300.0) and np.allclose(K[:, 0, 0], 5000.0)
 
 

@@ -140,21 +140,22 @@ def arm_labels(arm: dict[str, np.ndarray], config: LabelConfig) -> dict[str, np.
             layout.VIRTUAL_TARGET: labels["virtual_target"]}
 
 
-def _check_arms(settings: LabelSettings, n_arms: int) -> None:
-    """ValueError where the settings name an arm the episode does not have."""
-    missing = sorted(i for i in settings.arms if i >= n_arms)
+def arms_labels(arms: list[dict[str, np.ndarray]],
+                settings: LabelSettings) -> list[dict[str, np.ndarray]]:
+    """arm_labels of every arm, each with its own settings (ValueError where the settings
+    name an arm the episode does not have)."""
+    missing = sorted(i for i in settings.arms if i >= len(arms))
     if missing:
         raise ValueError(f"the label settings name arm {missing[0]}, but the episode has "
-                         f"{n_arms} arm{'s' if n_arms != 1 else ''}")
+                         f"{len(arms)} arm{'s' if len(arms) != 1 else ''}")
+    return [arm_labels(arm, settings.for_arm(i)) for i, arm in enumerate(arms)]
 
 
 def episode_labels(episode: Episode,
                    settings: LabelSettings | LabelConfig) -> list[dict[str, np.ndarray]]:
-    """arm_labels of every arm of an episode in memory."""
-    settings = as_settings(settings)
-    _check_arms(settings, len(episode.arms))
-    return [arm_labels({key: getattr(arm, key) for key in INPUTS}, settings.for_arm(i))
-            for i, arm in enumerate(episode.arms)]
+    """arms_labels of an episode in memory."""
+    return arms_labels([{key: getattr(arm, key) for key in INPUTS} for arm in episode.arms],
+                       as_settings(settings))
 
 
 def as_settings(settings: LabelSettings | LabelConfig) -> LabelSettings:
@@ -198,8 +199,7 @@ def label_store(path: Path, settings: LabelSettings | LabelConfig,
             _, arms = store.read_arms(path, name, INPUTS)
             t0 = time.perf_counter()
             try:
-                _check_arms(settings, len(arms))
-                labels = [arm_labels(arm, settings.for_arm(i)) for i, arm in enumerate(arms)]
+                labels = arms_labels(arms, settings)
             except ValueError as e:
                 raise store.EpisodeError(path, name, f"cannot be labelled: {e}") from None
             computing += time.perf_counter() - t0

@@ -220,12 +220,6 @@ class PolicyConfig:
         return BASELINE_STIFFNESS.get(self.variant)
 
     @property
-    def decoder_k_high(self) -> float:
-        """k_high of the ComplianceDecoder that executes this policy (the baselines' k); the
-        first arm's where `arm_k_high` sets one per arm."""
-        return self.decoder_k_highs[0]
-
-    @property
     def decoder_k_highs(self) -> list[float]:
         """Each arm's ComplianceDecoder k_high: a baseline's uniform k, `arm_k_high`, or
         k_high for every arm."""
