@@ -176,9 +176,9 @@ def test_a_policy_run_cannot_start_from_a_wiping_takeover():
 @pytest.mark.skipif(not shipped_policy_path("wipe", "acp").is_file(),
                     reason="needs the shipped wiping ACP")
 def test_collect_records_the_teacher_taking_over_where_the_stroke_left_mark(tmp_path):
-    # Seed 40,002 of the recovery collection in the README: the ACP's one stroke has left
-    # mark by 3.3 s.
-    params = CollectParams(task="wipe", seed=40_002, duration=5.0,
+    # Seed 40,000 of the recovery collection in the README: the shipped ACP's stroke has
+    # left mark within 5 s (on 32 px images; the ACP shipped before left it on 40,002).
+    params = CollectParams(task="wipe", seed=40_000, duration=5.0,
                            scenario_text="{wipe: {camera: {size: [32, 32]}}}",
                            takeover_from="acp")
     out = tmp_path / "recovery.zarr"

@@ -189,8 +189,8 @@ class PolicyConfig:
     action_position_halfspan: float = 0.0
     # Weight of an auxiliary loss, in training only, that regresses from camera 0's newest
     # frame token how far the first arm's first contact lies above it (acp_drake.policy.
-    # contact_height; an experiment, README "Vase wiping"). 0, the paper's and the default,
-    # leaves it out. Checkpoints saved before this field existed are 0.
+    # contact_height; the shipped wiping policies use 0.03, README "Vase wiping"). 0, the
+    # paper's and the default, leaves it out. Checkpoints saved before this field existed are 0.
     contact_height_weight: float = 0.0
     train: TrainConfig = dc.field(default_factory=TrainConfig)
 
