@@ -34,8 +34,8 @@ train:
   warmup_steps: 200
   checkpoint_every: 5
   # The shipped wiping policies' training seed (their episode split and initial weights):
-  # seeds 0 and 1 of this recipe scored 28 and 32 of the 40 validation trials (README
-  # "Vase wiping").
+  # seeds 0, 1 and 2 of this recipe scored 28, 32 and 20 of the 40 validation trials
+  # (README "Vase wiping").
   seed: 1
 # Three frames 0.5 s apart (t, t - 0.5 and t - 1.0 s): the wiping camera still shows the
 # mark as it was before the sponge came over it.
