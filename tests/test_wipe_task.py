@@ -21,7 +21,7 @@ from acp_drake.run import build_teacher_diagram, run
 from acp_drake.station.cameras import camera_mount_pose
 from acp_drake.systems.object_push import ObjectPush
 from acp_drake.tasks.vase import VaseShape, make_grid
-from acp_drake.tasks.wipe import draw_scene
+from acp_drake.tasks.wipe import draw_push_force, draw_scene, push_bearing_deg
 from acp_drake.tasks.wipe_teacher import (
     APPROACH_LEAD,
     CLEAN_HALF_BAND,
@@ -126,6 +126,36 @@ def test_the_camera_mount_places_the_wrist_camera():
     with pytest.raises(UserError, match=r"wipe\.camera\.mount needs 6"):
         load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml",
                       scenario_text="{wipe: {camera: {mount: [0.0, 0.0, 0.1]}}}")
+
+
+@pytest.mark.parametrize("seed", [2040001, 2040000])
+def test_the_push_is_the_one_drawn_after_the_scene(seed):
+    scenario = load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml", scenario_text=(
+        f"{{policy: teacher, random_seed: {seed}, wipe: {{scenario: perturb_after_contact, "
+        "camera: {enabled: false}}}"))
+    with tempfile.TemporaryDirectory() as workdir:
+        _, episode = build_teacher_diagram(scenario, Path(workdir))
+    rng = np.random.default_rng(seed)
+    draw_scene(scenario.wipe, rng)
+    force = draw_push_force(scenario.wipe, rng)
+    np.testing.assert_array_equal(episode.push.force_W, force)
+    assert np.linalg.norm(force) == pytest.approx(scenario.wipe.push_force)
+    assert force[2] == 0.0
+    bearing = push_bearing_deg(episode.scene, force)
+    assert min(abs(bearing), 180.0 - abs(bearing)) <= 30.0 + 1e-9  # along or against strokes
+
+
+def test_the_push_bearing_is_measured_from_the_strokes_way_across_the_mark():
+    config = load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml").wipe
+    scene = draw_scene(config, np.random.default_rng(5))
+    theta = scene.mark.theta_centre
+    R_WV = scene.X_WV.rotation().matrix()
+    along = R_WV @ [-math.sin(theta), math.cos(theta), 0.0]  # increasing vase angle
+    out = R_WV @ [math.cos(theta), math.sin(theta), 0.0]  # towards the wiping arm
+    assert out[1] < -0.9  # the mark faces the wiping arm at -y
+    for force, expected in ((along, 0.0), (out, 90.0), (-out, -90.0), (along + out, 45.0)):
+        assert push_bearing_deg(scene, 12.0 * force) == pytest.approx(expected, abs=1e-9)
+    assert abs(push_bearing_deg(scene, -along)) == pytest.approx(180.0, abs=1e-9)
 
 
 def test_teacher_episode_engages_the_vase_and_reports_the_metrics():

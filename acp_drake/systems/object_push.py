@@ -41,6 +41,11 @@ class ObjectPush(LeafSystem):
                                                           .value()),
             {self.discrete_state_ticket(self._start)})
 
+    @property
+    def force_W(self) -> np.ndarray:
+        """The push's force [N, world], as applied while it lasts."""
+        return self._force.copy()
+
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         if context.get_discrete_state(self._start).value()[0] >= 0.0:
             return

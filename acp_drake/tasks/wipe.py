@@ -104,6 +104,25 @@ def draw_scene(config: WipeTaskConfig, rng: np.random.Generator) -> WipeScene:
                      first_stroke_reach=reach)
 
 
+def draw_push_force(config: WipeTaskConfig, rng: np.random.Generator) -> np.ndarray:
+    """The perturbation scenarios' push on the vase [N, world], drawn right after the scene:
+    horizontal, `push_force` strong, within 30 degrees of +x or of -x, i.e. along or against
+    the strokes, which cross the mark (facing -y) with increasing vase angle, towards +x."""
+    angle = rng.uniform(-math.pi / 6, math.pi / 6) + (0.0 if rng.uniform() < 0.5 else math.pi)
+    return config.push_force * np.array([math.cos(angle), math.sin(angle), 0.0])
+
+
+def push_bearing_deg(scene: WipeScene, force_W: np.ndarray) -> float:
+    """The push's horizontal direction at the mark's centre [deg, in (-180, 180]]: 0 along the
+    strokes' way across it (increasing vase angle), 90 towards the wiping arm (the mark's
+    outward normal), 180 against the strokes, -90 towards the holding arm's side."""
+    theta = scene.mark.theta_centre
+    R_WV = scene.X_WV.rotation().matrix()
+    along = R_WV @ np.array([-math.sin(theta), math.cos(theta), 0.0])
+    out = R_WV @ np.array([math.cos(theta), math.sin(theta), 0.0])
+    return float(np.degrees(math.atan2(float(force_W @ out), float(force_W @ along))))
+
+
 def foot_radius(shape: VaseShape) -> float:
     """The radius of the vase's foot [m]: the lever of the weight that keeps it standing."""
     return FOOT_RADIUS_FRACTION * float(shape.radius(0.0))

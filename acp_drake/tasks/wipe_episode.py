@@ -35,7 +35,13 @@ from acp_drake.tasks.vase import (
     largest_remaining_patch_bbox_cm,
     remaining_area_cm2,
 )
-from acp_drake.tasks.wipe import VASE_MODEL, WipeScene, draw_scene, foot_radius
+from acp_drake.tasks.wipe import (
+    VASE_MODEL,
+    WipeScene,
+    draw_push_force,
+    draw_scene,
+    foot_radius,
+)
 from acp_drake.tasks.wipe_teacher import (
     HoldPlan,
     VaseSurface,
@@ -322,8 +328,7 @@ def _add_perturbation(builder, scenario, station, scene, vase_index, wiper_tool,
     cfg = scenario.wipe
     if cfg.scenario not in ("perturb_before_contact", "perturb_after_contact"):
         return None
-    angle = rng.uniform(-math.pi / 6, math.pi / 6) + (0.0 if rng.uniform() < 0.5 else math.pi)
-    force = cfg.push_force * np.array([math.cos(angle), math.sin(angle), 0.0])
+    force = draw_push_force(cfg, rng)
     body, p_BT = wiper_tool
     shape = scene.shape
     contact_since = [None]  # the trigger's memory: when the sponge first touched (one episode)
