@@ -3,13 +3,13 @@
     python bench/wipe_pushes.py results/wipe.json [MORE.json ...] [--trials]
 
 The push of the perturbation scenarios is drawn from the trial's seed after its scene
-(`draw_push_force`); this replays both draws, as the episode makes them from the default
-scenario file (as `evaluate` runs it), and gives the push's
-bearing at the mark (`push_bearing_deg`: 0 along the strokes' way across the mark, 90
-towards the wiping arm, 180 against the strokes, -90 towards the holding arm's side). Per
-file and variant: the perturbation trials in each quarter of bearings and in the last three
-together, their successes with the rate's 95 % Wilson interval, and the median of how far
-the vase slid and turned by the end. `--trials` lists every trial.
+(`draw_push_force`); this replays both draws as the episode makes them from the default
+scenario file (as `evaluate` runs it) and gives the push's bearing at the mark
+(`push_bearing_deg`: 0 along the strokes' way across the mark, 90 towards the wiping arm,
+180 against the strokes, -90 towards the holding arm's side). Per file and variant: the
+perturbation trials in each quarter of bearings and in the last three together, their
+successes with the rate's 95 % Wilson interval, and the median of how far the vase slid and
+turned by the end. `--trials` lists every trial.
 """
 
 from __future__ import annotations
