@@ -116,10 +116,10 @@ def push_bearing_deg(scene: WipeScene, force_W: np.ndarray) -> float:
     """The push's horizontal direction at the mark's centre [deg, in (-180, 180]]: 0 along the
     strokes' way across it (increasing vase angle), 90 towards the wiping arm (the mark's
     outward normal), 180 against the strokes, -90 towards the holding arm's side."""
-    theta = scene.mark.theta_centre
-    R_WV = scene.X_WV.rotation().matrix()
-    along = R_WV @ np.array([-math.sin(theta), math.cos(theta), 0.0])
-    out = R_WV @ np.array([math.cos(theta), math.sin(theta), 0.0])
+    mark = scene.mark
+    x_V = surface_frame(scene.shape, mark.theta_centre, 0.5 * (mark.z0 + mark.z1))[:3, 0]
+    along = scene.X_WV.rotation().matrix() @ x_V  # the surface frame's horizontal x axis
+    out = np.cross(along, [0.0, 0.0, 1.0])  # horizontal, away from the vase's axis
     return float(np.degrees(math.atan2(float(force_W @ out), float(force_W @ along))))
 
 
