@@ -10,6 +10,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.plant import ContactResults
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import Simulator
 
@@ -20,6 +21,7 @@ from acp_drake.errors import UserError
 from acp_drake.run import build_teacher_diagram, run
 from acp_drake.station.cameras import camera_mount_pose
 from acp_drake.systems.object_push import ObjectPush
+from acp_drake.tasks.episode_simulator import advance_to, episode_simulator
 from acp_drake.tasks.vase import VaseShape, make_grid
 from acp_drake.tasks.wipe import draw_push_force, draw_scene, push_bearing_deg
 from acp_drake.tasks.wipe_teacher import (
@@ -53,10 +55,11 @@ def test_hand_is_soft_along_the_normal_and_stiff_across():
 
 def test_object_push_starts_on_its_trigger_and_lasts_its_duration():
     push = ObjectPush(BodyIndex(3), np.array([1.0, 2.0, 0.0]), 0.25,
-                      trigger=lambda t, poses, wrench: wrench[2] > 5.0, period=0.01)
+                      trigger=lambda t, poses, wrench, contacts: wrench[2] > 5.0, period=0.01)
     simulator = Simulator(push)
     ctx = simulator.get_mutable_context()
     push.GetInputPort("body_poses").FixValue(ctx, [RigidTransform()])
+    push.GetInputPort("contact_results").FixValue(ctx, ContactResults())
     push.GetInputPort("wrench_world").FixValue(ctx, np.zeros(6))
     simulator.AdvanceTo(0.5)
     assert push.GetOutputPort("push_time").Eval(ctx)[0] == -1.0
@@ -143,6 +146,36 @@ def test_the_push_is_the_one_drawn_after_the_scene(seed):
     assert force[2] == 0.0
     bearing = push_bearing_deg(episode.scene, force)
     assert min(abs(bearing), 180.0 - abs(bearing)) <= 30.0 + 1e-9  # along or against strokes
+
+
+def test_the_push_after_contact_waits_for_the_sponge_on_the_vase():
+    # The teacher's fast start reads above the contact force on the wiping sensor with both
+    # sponges in free air; the push once began 0.6 s after that, before either touched.
+    scenario = load_scenario(filename=DIAGRAMS_DIR / "wipe_bimanual.yaml", scenario_text=(
+        "{policy: teacher, random_seed: 4040005, wipe: {scenario: perturb_after_contact, "
+        "camera: {enabled: false}}}"))
+    on_force = scenario.wipe.contact_on_force
+    with tempfile.TemporaryDirectory() as workdir:
+        diagram, episode = build_teacher_diagram(scenario, Path(workdir))
+        simulator = episode_simulator(scenario, diagram, episode)
+        context = simulator.get_mutable_context()
+        sensor = episode.station.arms[0].sensor
+        first_force = first_touch = push_time = None
+        for t in np.arange(0.01, 2.5, 0.01):
+            advance_to(simulator, float(t))
+            force = np.linalg.norm(sensor.GetOutputPort("wrench_world").Eval(
+                sensor.GetMyContextFromRoot(context))[:3])
+            if first_force is None and force > on_force:
+                first_force = t
+            if first_touch is None and episode.cleaning(context)[2]:
+                first_touch = t
+            push_time = episode.push.GetOutputPort("push_time").Eval(
+                episode.push.GetMyContextFromRoot(context))[0]
+            if push_time >= 0.0:
+                break
+    assert first_force is not None and first_touch is not None and push_time >= 0.0
+    assert first_force + 0.6 < first_touch  # the sensor's free-air reading came well before
+    assert push_time >= first_touch + 0.6 - 0.02  # the cleaner's flag lags a tick or two
 
 
 def test_the_push_bearing_is_measured_from_the_strokes_way_across_the_mark():

@@ -12,6 +12,7 @@ from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import ContactResults
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
+from acp_drake.systems.contact_pairs import contact_surface_between
 from acp_drake.tasks.vase import MarkGrid, wipe_cells
 
 
@@ -105,20 +106,17 @@ class MarkCleaner(LeafSystem):
         discrete_state.set_value(self._state, state)
 
     def _pressing_faces(self, context: Context):
-        results: ContactResults = self._contacts.Eval(context)
-        for i in range(results.num_hydroelastic_contacts()):
-            surface = results.hydroelastic_contact_info(i).contact_surface()
-            pair = {surface.id_M(), surface.id_N()}
-            if not (pair & self._sponge and pair & self._vase):
-                continue
-            n = surface.num_faces()
-            centroids = np.array([surface.centroid(f) for f in range(n)])
-            areas = np.array([surface.area(f) for f in range(n)])
-            field = surface.tri_e_MN() if surface.is_triangle() else surface.poly_e_MN()
-            pressures = np.array([field.EvaluateCartesian(f, centroids[f]) for f in range(n)])
-            speeds = self._sliding_speeds(context, centroids)
-            return centroids, pressures, speeds, areas
-        return None
+        surface = contact_surface_between(self._contacts.Eval(context), self._sponge,
+                                          self._vase)
+        if surface is None:
+            return None
+        n = surface.num_faces()
+        centroids = np.array([surface.centroid(f) for f in range(n)])
+        areas = np.array([surface.area(f) for f in range(n)])
+        field = surface.tri_e_MN() if surface.is_triangle() else surface.poly_e_MN()
+        pressures = np.array([field.EvaluateCartesian(f, centroids[f]) for f in range(n)])
+        speeds = self._sliding_speeds(context, centroids)
+        return centroids, pressures, speeds, areas
 
     def _sliding_speeds(self, context: Context, points_W: np.ndarray) -> np.ndarray:
         """Speed of the sponge relative to the vase at each point [m/s]."""

@@ -8,19 +8,22 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce
-from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.multibody.plant import ContactResults, ExternallyAppliedSpatialForce
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
-Trigger = Callable[[float, list, np.ndarray], bool]
+# trigger(time, body_poses, wrench_world, contact_results): whether the push begins now
+Trigger = Callable[[float, list, np.ndarray, ContactResults], bool]
 
 
 class ObjectPush(LeafSystem):
     """Applies `force_W` [N] at the body's origin for `duration` seconds, starting the first
-    time `trigger(t, body_poses, wrench_world)` is true (checked every `period`).
+    time `trigger(t, body_poses, wrench_world, contact_results)` is true (checked every
+    `period`).
 
-    Input ports: body_poses (the plant's), wrench_world (a sensor's compensated wrench, for
-    triggers such as "after contact"). Output ports: applied_force (for the plant's
-    applied_spatial_force input), push_time (1: when the push began, -1 before).
+    Input ports: body_poses and contact_results (the plant's), wrench_world (a sensor's
+    compensated wrench; with the contact results, for triggers such as "after contact").
+    Output ports: applied_force (for the plant's applied_spatial_force input), push_time (1:
+    when the push began, -1 before).
     """
 
     def __init__(self, body_index: int, force_W: np.ndarray, duration: float,
@@ -31,6 +34,8 @@ class ObjectPush(LeafSystem):
         self._poses = self.DeclareAbstractInputPort(
             "body_poses", AbstractValue.Make([RigidTransform()]))
         self._wrench = self.DeclareVectorInputPort("wrench_world", 6)
+        self._contacts = self.DeclareAbstractInputPort(
+            "contact_results", AbstractValue.Make(ContactResults()))
         self._start = self.DeclareDiscreteState([-1.0])
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareAbstractOutputPort(
@@ -50,7 +55,8 @@ class ObjectPush(LeafSystem):
         if context.get_discrete_state(self._start).value()[0] >= 0.0:
             return
         t = context.get_time()
-        if self._trigger(t, self._poses.Eval(context), self._wrench.Eval(context)):
+        if self._trigger(t, self._poses.Eval(context), self._wrench.Eval(context),
+                         self._contacts.Eval(context)):
             discrete_state.set_value(self._start, [t])
 
     def _calc_force(self, context: Context, output: AbstractValue) -> None:

@@ -26,6 +26,7 @@ from acp_drake.station.cameras import add_wrist_cameras
 from acp_drake.station.models import TOOL_MODEL_NAMES, tool_model_name
 from acp_drake.station.poses import pose_transform
 from acp_drake.station.station import Station, add_station
+from acp_drake.systems.contact_pairs import contact_surface_between
 from acp_drake.systems.mark_cleaner import MarkCleaner
 from acp_drake.systems.object_push import ObjectPush
 from acp_drake.systems.teacher_hand import TeacherDoneWatch, TeacherHand
@@ -324,32 +325,41 @@ def tool_start_poses(scene: WipeScene) -> list[RigidTransform]:
 
 
 def _add_perturbation(builder, scenario, station, scene, vase_index, wiper_tool, rng):
-    """The perturbation scenarios: push the vase just before or some time after contact."""
+    """The perturbation scenarios: push the vase just before the wiping sponge touches it, or
+    0.6 s after it first does."""
     cfg = scenario.wipe
     if cfg.scenario not in ("perturb_before_contact", "perturb_after_contact"):
         return None
     force = draw_push_force(cfg, rng)
     body, p_BT = wiper_tool
     shape = scene.shape
+    plant = station.plant
+    sponge = plant.GetCollisionGeometriesForBody(body)
+    vase = plant.GetCollisionGeometriesForBody(plant.get_body(BodyIndex(vase_index)))
     contact_since = [None]  # the trigger's memory: when the sponge first touched (one episode)
 
-    def before_contact(t, poses, wrench) -> bool:
+    def before_contact(t, poses, wrench, contacts) -> bool:
         X_WT = poses[int(body.index())] @ RigidTransform(p_BT)
         p_V = poses[vase_index].inverse() @ X_WT.translation()
         gap = math.hypot(p_V[0], p_V[1]) - float(shape.radius(p_V[2]))
         return t > 1.5 and gap < 0.03 and np.linalg.norm(wrench[:3]) < cfg.contact_on_force
 
-    def after_contact(t, poses, wrench) -> bool:
+    def after_contact(t, poses, wrench, contacts) -> bool:
+        # Contact is the sponge's patch on the vase with the sensor above the contact force,
+        # as MarkCleaner counts a stroke: a fast start alone reads more than that force on the
+        # sensor, which once set the teacher's push off with both sponges still in free air.
         if np.linalg.norm(wrench[:3]) > cfg.contact_on_force:
-            contact_since[0] = t if contact_since[0] is None else contact_since[0]
-            return t - contact_since[0] > 0.6
+            if contact_since[0] is None and contact_surface_between(contacts, sponge, vase):
+                contact_since[0] = t
+            return contact_since[0] is not None and t - contact_since[0] > 0.6
         return False
 
     trigger = before_contact if cfg.scenario == "perturb_before_contact" else after_contact
     push = builder.AddNamedSystem("vase_push", ObjectPush(
         BodyIndex(vase_index), force, cfg.push_duration, trigger))
-    plant = station.plant
     builder.Connect(plant.get_body_poses_output_port(), push.GetInputPort("body_poses"))
+    builder.Connect(plant.get_contact_results_output_port(),
+                    push.GetInputPort("contact_results"))
     builder.Connect(station.arms[WIPER].sensor.GetOutputPort("wrench_world"),
                     push.GetInputPort("wrench_world"))
     builder.Connect(push.GetOutputPort("applied_force"),
