@@ -146,7 +146,7 @@ def main(argv: list[str] | None = None) -> None:
         if not source.exists():
             raise UserError(f"--resume: neither {partial} nor {args.out} exists")
         earlier, provenance = finished_trials(source, setup, trials)
-        resumed_from = {"file": str(source), "trials": len(earlier), **provenance}
+        resumed_from = {"file": repo_relative(source), "trials": len(earlier), **provenance}
         print(f"resuming: {len(earlier)} of {len(trials)} trials already finished in {source}")
         if earlier and not same_numerics(provenance["machine"], setup["machine"]):
             print(f"note: {source} does not record this machine (CPU, vector instructions, "

@@ -21,7 +21,8 @@ policy is compliant along the stretch and stiff across it; a sliding sponge's fr
 tilts the force by up to about 29 degrees).
 `--return-offset D` runs the teacher back and forth (`wipe.return_stroke_offset`);
 `--scenario_text` is applied on top of the trial's scenario (the teacher's press force, say).
-Last, the episode's success, failure, wipes, mark before and after and the vase's turn.
+Last, the episode's success, failure, wipes, mark before and after, the vase's turn and, in
+the perturbation scenarios, when the push began.
 """
 
 from __future__ import annotations
@@ -158,9 +159,14 @@ def main() -> None:
                              f"{s1 * 1000:4.1f} mm, force off it {a0:3.0f} / {a1:3.0f} deg")
                 print(line)
         summary = episode.summarize(context)
+        if episode.push is not None:  # when the perturbation's push began (None: never)
+            start = float(episode.push.GetOutputPort("push_time").Eval(
+                episode.push.GetMyContextFromRoot(context))[0])
+            summary["push_time_s"] = start if start >= 0.0 else None
         print(json.dumps({k: summary.get(k) for k in ("success", "failure", "wipes",
                                                       "initial_mark_cm2", "remaining_mark_cm2",
-                                                      "vase_turn_deg")}))
+                                                      "vase_turn_deg", "push_time_s")
+                          if k in summary}))
 
 
 if __name__ == "__main__":
