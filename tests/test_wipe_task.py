@@ -175,7 +175,8 @@ def test_the_push_after_contact_waits_for_the_sponge_on_the_vase():
                 break
     assert first_force is not None and first_touch is not None and push_time >= 0.0
     assert first_force + 0.6 < first_touch  # the sensor's free-air reading came well before
-    assert push_time >= first_touch + 0.6 - 0.02  # the cleaner's flag lags a tick or two
+    # 0.6 s after the first contact (the cleaner's flag, sampled here, lags a tick or two)
+    assert first_touch + 0.6 - 0.02 <= push_time <= first_touch + 0.6 + 0.05
 
 
 def test_the_push_bearing_is_measured_from_the_strokes_way_across_the_mark():

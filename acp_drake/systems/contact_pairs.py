@@ -13,9 +13,10 @@ def contact_surface_between(results: ContactResults, geometries_a: Collection[Ge
     """The first hydroelastic contact surface between a geometry of `geometries_a` and one of
     `geometries_b`, or None where they do not touch: contact itself, not a sensor's force,
     which a tool's own inertia and ringing also produce in free air."""
+    a, b = set(geometries_a), set(geometries_b)
     for i in range(results.num_hydroelastic_contacts()):
         surface = results.hydroelastic_contact_info(i).contact_surface()
         pair = {surface.id_M(), surface.id_N()}
-        if pair & set(geometries_a) and pair & set(geometries_b):
+        if pair & a and pair & b:
             return surface
     return None

@@ -346,8 +346,8 @@ def _add_perturbation(builder, scenario, station, scene, vase_index, wiper_tool,
 
     def after_contact(t, poses, wrench, contacts) -> bool:
         # Contact is the sponge's patch on the vase with the sensor above the contact force,
-        # as MarkCleaner counts a stroke: a fast start alone reads more than that force on the
-        # sensor, which once set the teacher's push off with both sponges still in free air.
+        # as MarkCleaner counts a stroke: the arms' start and a re-plan's jerk read more than
+        # that force in free air, and with the sensor alone the push came before contact.
         if np.linalg.norm(wrench[:3]) > cfg.contact_on_force:
             if contact_since[0] is None and contact_surface_between(contacts, sponge, vase):
                 contact_since[0] = t
