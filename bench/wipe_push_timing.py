@@ -6,13 +6,14 @@
 Runs each seed's episode as an evaluation trial is run, up to the push and the sponge's first
 contact (MarkCleaner's: its hydroelastic patch on the vase with the sensor above the contact
 force), and prints per seed: the first reading of the wiping sensor above the contact force,
-that first contact, the push's start, and when the after-contact trigger used before ea272a3
-would have pushed (the first reading above the contact force at least 0.6 s after the first
-one, sensor alone). The episodes agree until a push, so that replayed time is exact wherever it
-precedes the push that ran (marked "exact"). Both read what the trigger reads: a probe system
-samples the sensor and the cleaner's contact flag at the trigger's instants. Last, per policy,
-how many pushes came before the first contact or as it came (within one sample), and how many
-replayed ones would have.
+that first contact, the push's start, and (in perturb_after_contact) when its trigger as used
+before ea272a3 would have pushed (the first reading above the contact force at least 0.6 s
+after the first one, sensor alone). The episodes agree until a push, so that replayed time is
+exact wherever it precedes the push that ran (marked "exact"). Both read what the trigger
+reads: a probe system samples the sensor and the cleaner's contact flag at the trigger's
+instants. Last, per policy, how many pushes came before the first contact or as it came
+(within one sample), how many replayed ones would have, and when the first reading came; with
+several policies, the same over all of them.
 """
 
 from __future__ import annotations
@@ -87,8 +88,8 @@ def push_timing(policy_name: str, scenario_name: str, seed: int, duration: float
     touching = times[np.array([s[2] for s in probe.samples], dtype=bool)]
     above = times[force > on_force]
     first = float(above[0]) if above.size else None
-    later = above[above - first > OLD_DELAY] if first is not None else above
-    old = float(later[0]) if later.size else None
+    old = None if scenario_name != "perturb_after_contact" else next(
+        (float(t) for t in above if t - above[0] > OLD_DELAY), None)
     return {"first_reading": first, "first_contact": float(touching[0]) if touching.size else None,
             "push": start if start >= 0.0 else None, "old_push": old,
             "exact": old is not None and (start < 0.0 or old <= start)}
@@ -106,6 +107,21 @@ def before(rows: list[dict], key: str) -> tuple[int, int]:
         elif r[key] <= r["first_contact"] + 1e-9:
             at += 1
     return early, at
+
+
+def summary(label: str, rows: list[dict]) -> str:
+    """The per-policy (or overall) line: where the pushes and the replayed ones came against
+    the first contact, and how early the first reading above the contact force came."""
+    (early, at), (old_early, old_at) = before(rows, "push"), before(rows, "old_push")
+    firsts = [r["first_reading"] for r in rows if r["first_reading"] is not None]
+    free_air = sum(r["first_reading"] is not None and r["first_contact"] is not None
+                   and r["first_reading"] < r["first_contact"] - 1.5 * STEP for r in rows)
+    reading = (f"; the first reading above the contact force came before the first contact "
+               f"in {free_air}, at {np.median(firsts):.2f} s median, {max(firsts):.2f} s at "
+               f"the latest") if firsts else ""
+    return (f"{label}: of {len(rows)} pushes {early} came before the first contact and {at} "
+            f"as it came; with the pre-ea272a3 trigger {old_early} and {old_at} (its replay "
+            f"exact in {sum(r['exact'] for r in rows)}){reading}")
 
 
 def fmt(value: float | None) -> str:
@@ -127,7 +143,8 @@ def main() -> None:
                         if args.scenario in WIPE_SCENARIOS else
                         f"unknown wiping scenario {args.scenario!r}")
     print("policy                   seed  first reading  first contact   push  old push [s]")
-    for name in args.policy.split(","):
+    names, every = args.policy.split(","), []
+    for name in names:
         rows = []
         for seed in range(args.seed_base, args.seed_base + args.seeds):
             r = push_timing(name, args.scenario, seed, args.duration)
@@ -135,10 +152,10 @@ def main() -> None:
             print(f"{name[-22:]:22s} {seed:8d}  {fmt(r['first_reading'])}         "
                   f"{fmt(r['first_contact'])}        {fmt(r['push'])}  {fmt(r['old_push'])}"
                   f"{'  exact' if r['exact'] else ''}", flush=True)
-        (early, at), (old_early, old_at) = before(rows, "push"), before(rows, "old_push")
-        print(f"{name}: of {len(rows)} pushes {early} came before the first contact and {at} "
-              f"as it came; with the pre-ea272a3 trigger {old_early} and {old_at} (its replay "
-              f"exact in {sum(r['exact'] for r in rows)})")
+        print(summary(name, rows), flush=True)
+        every += rows
+    if len(names) > 1:
+        print(summary("all", every))
 
 
 if __name__ == "__main__":
